@@ -1,0 +1,25 @@
+// Registration of the `binpick` subcommands (private to control/).
+#pragma once
+
+#include <functional>
+#include <iosfwd>
+#include <string>
+
+#include <CLI/CLI.hpp>
+
+namespace binpick::control::internal {
+
+/// What every subcommand shares: the streams and the exit code it sets.
+struct CliContext {
+  std::ostream& out;
+  std::ostream& err;
+  int exit_code = 0;
+};
+
+/// Wraps a subcommand's body: binpick exceptions become a message on err and an exit code.
+std::function<void()> Guarded(CliContext& ctx, std::function<int()> body);
+
+void AddConfigCommands(CLI::App& app, CliContext& ctx);
+void AddRobotCommands(CLI::App& app, CliContext& ctx);
+
+}  // namespace binpick::control::internal

@@ -1,0 +1,65 @@
+// Timestamped pose histories: "where was the TCP at time t?" for tagging laser profiles.
+#pragma once
+
+#include <cstddef>
+#include <deque>
+#include <optional>
+#include <string>
+
+#include <binpick/hw/pose.hpp>
+#include <binpick/hw/time.hpp>
+
+namespace binpick::hw {
+
+/// A pose at an instant on the cell clock.
+struct TimedPose {
+  Timestamp stamp{};
+  Pose pose = Pose::Identity();
+};
+
+/// A bounded, time-ordered record of poses (the robot publishes one every 12 ms on the KUKA
+/// link) that answers the pose at any time inside the recorded span by interpolation.
+///
+/// Not thread-safe: the robot drivers own one and hand out copies (see Robot::PosesBetween).
+class PoseHistory {
+ public:
+  /// capacity: samples kept; the oldest are dropped beyond it (0 = unbounded).
+  /// max_gap: the largest spacing between two samples that At() interpolates across; a query
+  /// that falls into a wider gap throws, because the pose stream was interrupted there.
+  explicit PoseHistory(std::size_t capacity = 0,
+                       Timestamp max_gap = std::chrono::milliseconds(100));
+
+  /// Appends a sample. Stamps must strictly increase; a stamp at or before the newest sample
+  /// throws PoseHistoryError naming both stamps (out-of-order samples are a driver fault).
+  void Append(Timestamp stamp, const Pose& pose);
+  void Append(const TimedPose& sample) { Append(sample.stamp, sample.pose); }
+
+  /// The pose at time t, interpolated between the neighbouring samples (Interpolate()).
+  /// Throws PoseHistoryError when t lies outside [Begin(), End()] or inside a gap wider than
+  /// max_gap, with the requested time and the recorded span in the message.
+  Pose At(Timestamp t) const;
+
+  /// As At(), but std::nullopt instead of throwing.
+  std::optional<Pose> TryAt(Timestamp t) const;
+
+  /// The samples with stamps in [begin, end], as a new history with the same settings.
+  PoseHistory Between(Timestamp begin, Timestamp end) const;
+
+  bool Empty() const { return samples_.empty(); }
+  std::size_t Size() const { return samples_.size(); }
+  /// Stamp of the oldest / newest sample; throws PoseHistoryError when empty.
+  Timestamp Begin() const;
+  Timestamp End() const;
+  Timestamp MaxGap() const { return max_gap_; }
+  const std::deque<TimedPose>& Samples() const { return samples_; }
+
+ private:
+  // Returns the pose or, when there is none, fills *why (if given) with the reason.
+  std::optional<Pose> Lookup(Timestamp t, std::string* why) const;
+
+  std::size_t capacity_;
+  Timestamp max_gap_;
+  std::deque<TimedPose> samples_;
+};
+
+}  // namespace binpick::hw

@@ -1,0 +1,221 @@
+#include <fstream>
+#include <regex>
+
+#include <gtest/gtest.h>
+
+#include <binpick/hw/cell_config.hpp>
+#include <binpick/hw/errors.hpp>
+
+namespace binpick::hw {
+namespace {
+
+const std::string kDefaultConfig = std::string(BINPICK_SCENES_DIR) + "/cell.yaml";
+
+std::string ReadFile(const std::string& path) {
+  std::ifstream in(path);
+  return {std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>()};
+}
+
+// A minimal valid configuration; tests edit it.
+const char* kMinimal = R"(robot:
+  camera_home: {xyz_mm: [750, 0, 600], abc_deg: [180, 0, 180]}
+calibration:
+  X_FlangeTcp: {xyz_mm: [0, 0, 180], abc_deg: [90, 0, 0]}
+  X_FlangeCamera: {xyz_mm: [70, 0, 40], abc_deg: [90, 0, 0]}
+  X_FlangeScanner: {xyz_mm: [-70, 0, 60], abc_deg: [0, 0, 0]}
+boat:
+  X_BaseBoat: {xyz_mm: [750, 0, 100], abc_deg: [0, 0, 0]}
+tube:
+  X_BaseTube: {xyz_mm: [500, 400, 150], abc_deg: [0, 0, 0]}
+safety:
+  workspace_min_mm: [250, -700, 60]
+  workspace_max_mm: [1300, 700, 1400]
+)";
+
+std::vector<std::string> ProblemsOf(const std::string& text) {
+  try {
+    ParseCellConfig(text, "test.yaml");
+  } catch (const ConfigError& e) {
+    return e.Problems();
+  }
+  return {};
+}
+
+TEST(CellConfig, TheDefaultFileLoadsWithItsValues) {
+  const CellConfig cfg = LoadCellConfig(kDefaultConfig);
+  EXPECT_EQ(cfg.name, "binpick-twin");
+  EXPECT_EQ(cfg.robot.backend, RobotBackend::kTwin);
+  EXPECT_EQ(cfg.camera.backend, CameraBackend::kTwin);
+  EXPECT_EQ(cfg.scanner.backend, ScannerBackend::kTwin);
+  EXPECT_EQ(cfg.robot.kuka.cycle, std::chrono::milliseconds(12));
+  EXPECT_EQ(cfg.robot.kuka.port, 49152);
+  EXPECT_NEAR(cfg.robot.speeds.scan_speed_mps, 0.05, 1e-12);
+  EXPECT_NEAR(cfg.robot.speeds.ptp_fraction, 0.5, 1e-12);
+  EXPECT_EQ(cfg.camera.intrinsics.width_px, 1280);
+  EXPECT_EQ(cfg.camera.exposure, std::chrono::microseconds(10000));
+  EXPECT_NEAR(cfg.pellet.diameter_m, 0.012, 1e-12);
+  EXPECT_NEAR(cfg.pellet.density_kg_m3, 6000, 1e-9);
+  EXPECT_NEAR(cfg.tube.inner_diameter_m, 0.013, 1e-12);
+  EXPECT_NEAR(cfg.boat.interior_length_m, 0.270, 1e-12);
+  EXPECT_TRUE(cfg.calibration.X_FlangeTcp.translation().isApprox(Eigen::Vector3d(0, 0, 0.18)));
+  EXPECT_TRUE(cfg.safety.workspace_max.isApprox(Eigen::Vector3d(1.3, 0.7, 1.4)));
+  EXPECT_EQ(cfg.source, kDefaultConfig);
+}
+
+TEST(CellConfig, MinimalFileTakesDefaults) {
+  const CellConfig cfg = ParseCellConfig(kMinimal, "test.yaml");
+  EXPECT_EQ(cfg.scanner.model, "scanCONTROL2900-50");
+  EXPECT_EQ(cfg.scanner.points_per_profile, 1280);
+  EXPECT_TRUE(cfg.robot.X_BaseTcp_camera_home.linear().col(2).isApprox(-Eigen::Vector3d::UnitZ()));
+}
+
+TEST(CellConfig, MissingFile) {
+  try {
+    LoadCellConfig("/nonexistent/cell.yaml");
+    FAIL() << "no exception";
+  } catch (const ConfigError& e) {
+    EXPECT_EQ(std::string(e.what()),
+              "cannot open cell configuration '/nonexistent/cell.yaml': No such file or directory");
+  }
+}
+
+TEST(CellConfig, UnknownKeyWithSuggestion) {
+  std::string text = kMinimal;
+  text += "pellet:\n  diameter_nm: 12\n";
+  const auto problems = ProblemsOf(text);
+  ASSERT_EQ(problems.size(), 1u);
+  EXPECT_EQ(problems[0],
+            "test.yaml:15: pellet.diameter_nm: unknown key (did you mean 'diameter_mm'?)");
+}
+
+TEST(CellConfig, WrongType) {
+  std::string text = kMinimal;
+  text += "pellet:\n  diameter_mm: twelve\n";
+  const auto problems = ProblemsOf(text);
+  ASSERT_EQ(problems.size(), 1u);
+  EXPECT_EQ(problems[0], "test.yaml:15: pellet.diameter_mm: expected a number, got 'twelve'");
+}
+
+TEST(CellConfig, QuotedNumberIsText) {
+  std::string text = kMinimal;
+  text += "scanner:\n  points_per_profile: \"640\"\n";
+  const auto problems = ProblemsOf(text);
+  ASSERT_EQ(problems.size(), 1u);
+  EXPECT_EQ(problems[0],
+            "test.yaml:15: scanner.points_per_profile: expected a whole number, got '640'");
+}
+
+TEST(CellConfig, SyntaxErrorHasALine) {
+  const auto problems = ProblemsOf("robot:\n  backend: [twin\n");
+  ASSERT_EQ(problems.size(), 1u);
+  EXPECT_TRUE(std::regex_search(problems[0], std::regex(R"(^test\.yaml:\d+: YAML syntax error)")))
+      << problems[0];
+}
+
+TEST(CellConfig, EmptyFile) {
+  const auto problems = ProblemsOf("");
+  ASSERT_EQ(problems.size(), 1u);
+  EXPECT_NE(problems[0].find("empty"), std::string::npos);
+}
+
+TEST(CellConfig, ManyMistakesOneMessageEachWithItsLine) {
+  const std::string text = R"(cell:
+  name: broken
+robot:
+  backend: fanuc
+  home_deg: [0, -90, 170, 0, 90, 0]
+  camera_home: {xyz_mm: [750, 0, 600], abc_deg: [0, 0]}
+  speeds:
+    lin_mm_s: -5
+  kuka:
+    port: 70000
+    controller_address: 192.168.1
+camera:
+  intrinsics:
+    fx_px: 0
+    cx_px: 2000
+scanner:
+  model: scanCONTROL9999
+  exposure_us: 50000
+calibration:
+  X_FlangeTcp: {xyz_mm: [0, 0, 180], abc_deg: [90, 0, 0]}
+  X_FlangeCamera: {xyz_mm: [70, 0, 40], abc_deg: [90, 0, 0]}
+  X_FlangeScanner: {xyz_mm: [-70, 0, 60], abc_deg: [0, 0, 0]}
+  X_FlangeScanner: {xyz_mm: [-70, 0, 60], abc_deg: [0, 0, 0]}
+boat:
+  X_BaseBoat: {xyz_mm: [750, 0, 100], abc_deg: [0, 0, 0]}
+tube:
+  X_BaseTube: {xyz_mm: [500, 400, 150], abc_deg: [0, 0, 0]}
+  inner_diameter_mm: 11
+safety:
+  workspace_min_mm: [250, -700, 60]
+  workspace_max_mm: [1300, 700, 500]
+colour: blue
+)";
+  const std::vector<std::string> expected = {
+      "test.yaml:4: robot.backend: must be one of twin, kuka, got 'fanuc'",
+      "test.yaml:6: robot.camera_home.abc_deg: expected a list of 3 numbers, got a list of 2",
+      "test.yaml:8: robot.speeds.lin_mm_s: must be in (0, 2000], got -5",
+      "test.yaml:10: robot.kuka.port: must be in [1, 65535], got 70000",
+      "test.yaml:11: robot.kuka.controller_address: expected an IPv4 address like 192.168.1.10, "
+      "got '192.168.1'",
+      "test.yaml:14: camera.intrinsics.fx_px: must be in (0, 1000000], got 0",
+      "test.yaml:23: calibration.X_FlangeScanner: given twice (first at line 22)",
+      "test.yaml:32: colour: unknown key (known here: boat, calibration, camera, cell, gripper, "
+      "pellet, robot, safety, scanner, tube)",
+      "test.yaml:15: camera.intrinsics.cx_px: must lie inside the image width [0, 1280], got 2000",
+      "test.yaml:17: scanner.model: unknown model 'scanCONTROL9999' (known: scanCONTROL2900-50, "
+      "scanCONTROL2900-100)",
+      "test.yaml:18: scanner.exposure_us: 50000 us does not fit in one profile period of 10000 us "
+      "at 100 Hz",
+      "test.yaml:28: tube.inner_diameter_mm: 11 mm leaves no clearance for a pellet of diameter "
+      "12 mm",
+      "test.yaml:5: robot.home_deg: A3 = 170 deg is outside its limits [-15, 158]",
+  };
+  EXPECT_EQ(ProblemsOf(text), expected);
+}
+
+TEST(CellConfig, SafetyEnvelopeIsRequiredAndChecked) {
+  std::string text = kMinimal;
+  text = text.substr(0, text.find("safety:"));
+  auto problems = ProblemsOf(text);
+  ASSERT_EQ(problems.size(), 1u);
+  EXPECT_EQ(problems[0], "test.yaml:1: safety: missing (required)");
+
+  text += "safety:\n  workspace_min_mm: [250, -700, 60]\n  workspace_max_mm: [1300, 700, 550]\n";
+  problems = ProblemsOf(text);
+  ASSERT_EQ(problems.size(), 1u);
+  EXPECT_EQ(problems[0],
+            "test.yaml:2: robot.camera_home: the camera home TCP position lies outside the safety "
+            "envelope: Z = 600.0 mm is 50.0 mm above the maximum 550.0 mm");
+}
+
+TEST(CellConfig, UnreachableCameraHome) {
+  std::string text = kMinimal;
+  const std::string home = "[750, 0, 600]";
+  text.replace(text.find(home), home.size(), "[1250, 0, 1300]");
+  const auto problems = ProblemsOf(text);
+  ASSERT_EQ(problems.size(), 1u);
+  EXPECT_NE(problems[0].find("test.yaml:2: robot.camera_home: unreachable with X_FlangeTcp: out of "
+                             "reach"),
+            std::string::npos)
+      << problems[0];
+}
+
+TEST(CellConfig, DefaultFileMatchesTheStructDefaults) {
+  // The structs' defaults describe the twin cell, as scenes/cell.yaml does; a drift between the
+  // two would make a minimal file mean something other than the default one.
+  const CellConfig file = LoadCellConfig(kDefaultConfig);
+  const CellConfig defaults;
+  EXPECT_EQ(file.scanner.model, defaults.scanner.model);
+  EXPECT_EQ(file.scanner.points_per_profile, defaults.scanner.points_per_profile);
+  EXPECT_DOUBLE_EQ(file.scanner.profile_rate_hz, defaults.scanner.profile_rate_hz);
+  EXPECT_DOUBLE_EQ(file.pellet.length_m, defaults.pellet.length_m);
+  EXPECT_DOUBLE_EQ(file.boat.wall_height_m, defaults.boat.wall_height_m);
+  EXPECT_EQ(file.robot.kuka.max_late_packets, defaults.robot.kuka.max_late_packets);
+  EXPECT_TRUE(file.robot.home.isApprox(defaults.robot.home));
+  EXPECT_FALSE(ReadFile(kDefaultConfig).empty());
+}
+
+}  // namespace
+}  // namespace binpick::hw
