@@ -1,4 +1,11 @@
-# binpick::twin — placeholder until the twin issue; replaced below.
-add_library(binpick_twin INTERFACE)
+# binpick::twin — the MuJoCo digital twin. So far: the KR 5 arc's MuJoCo model, checked against
+# binpick::hw's kinematics. The cell world, sensors and virtual controller build on it.
+add_library(binpick_twin
+  src/arm_model.cpp
+)
 add_library(binpick::twin ALIAS binpick_twin)
-target_link_libraries(binpick_twin INTERFACE binpick::hw mujoco::mujoco)
+target_include_directories(binpick_twin PUBLIC $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>)
+target_link_libraries(binpick_twin
+  PUBLIC binpick::hw
+  PRIVATE binpick_flags mujoco::mujoco)
+target_compile_definitions(binpick_twin PRIVATE BINPICK_SCENES_DIR="${BINPICK_SCENES_DIR}")

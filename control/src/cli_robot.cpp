@@ -126,7 +126,7 @@ int Inverse(CliContext& ctx, const RobotOptions& o) {
   }
   const hw::IkSolution& chosen = ik.solutions[*ik.nearest];
   ctx.out << "chosen: #" << (*ik.nearest + 1) << " " << chosen.branch.Name()
-          << ", the quickest to reach from" << FormatJoints(near) << "\n";
+          << ", the quickest to reach from A1..A6 (deg)" << FormatJoints(near) << "\n";
   ctx.out << "chosen A1..A6 (deg): " << FormatJoints(chosen.q) << "\n";
   return kExitOk;
 }
