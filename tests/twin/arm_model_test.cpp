@@ -1,12 +1,12 @@
-#include <binpick/hw/errors.hpp>
-#include <binpick/hw/kr5.hpp>
-#include <binpick/twin/arm_model.hpp>
-
-#include <gtest/gtest.h>
-
 #include <filesystem>
 #include <fstream>
 #include <random>
+
+#include <gtest/gtest.h>
+
+#include <binpick/hw/errors.hpp>
+#include <binpick/hw/kr5.hpp>
+#include <binpick/twin/arm_model.hpp>
 
 namespace binpick::twin {
 namespace {

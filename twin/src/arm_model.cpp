@@ -1,9 +1,9 @@
-#include <binpick/twin/arm_model.hpp>
+#include <array>
 
 #include <mujoco/mujoco.h>
 
-#include <array>
 #include <binpick/hw/errors.hpp>
+#include <binpick/twin/arm_model.hpp>
 
 #ifndef BINPICK_SCENES_DIR
 #define BINPICK_SCENES_DIR "scenes"
@@ -39,7 +39,8 @@ struct ArmModel::Impl {
 
 ArmModel::ArmModel(const std::filesystem::path& mjcf) : impl_(std::make_unique<Impl>()) {
   std::array<char, 1024> error{};
-  impl_->model.reset(mj_loadXML(mjcf.c_str(), nullptr, error.data(), static_cast<int>(error.size())));
+  impl_->model.reset(
+      mj_loadXML(mjcf.c_str(), nullptr, error.data(), static_cast<int>(error.size())));
   if (!impl_->model) {
     throw Error("twin: cannot load arm model '" + mjcf.string() + "': " + error.data());
   }
