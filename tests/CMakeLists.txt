@@ -37,3 +37,11 @@ add_test(NAME cli.config_check_default
          COMMAND binpick config check ${BINPICK_SCENES_DIR}/cell.yaml)
 set_tests_properties(cli.config_check_default PROPERTIES LABELS cli
                      PASS_REGULAR_EXPRESSION ": ok \\(cell 'binpick-twin'\\)")
+
+# Benchmarks: built with the tests, run by ci/bench (not by ctest: timings are not assertions).
+find_package(benchmark REQUIRED)
+add_executable(binpick_bench
+  bench/bench_main.cpp
+  bench/kinematics_bench.cpp
+)
+target_link_libraries(binpick_bench PRIVATE binpick::hw binpick_flags benchmark::benchmark)

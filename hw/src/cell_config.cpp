@@ -328,10 +328,19 @@ class Section {
     }
     problems_->Remember(Path(key), LineOf(n));
     if (n.IsNull()) {
-      problems_->Add(LineOf(n), Path(key), "has no value");
+      // yaml-cpp marks an empty value where the next token starts: name the key's own line.
+      problems_->Add(KeyLine(key), Path(key), "has no value");
+      problems_->MarkBad(Path(key));
       return YAML::Node(YAML::NodeType::Undefined);
     }
     return n;
+  }
+
+  int KeyLine(const std::string& key) const {
+    for (auto it = node_.begin(); it != node_.end(); ++it) {
+      if (it->first.IsScalar() && it->first.Scalar() == key) return LineOf(it->first);
+    }
+    return line_;
   }
 
   // The value's node, or an undefined node when absent or not a number (reported).

@@ -1,6 +1,5 @@
 #include <filesystem>
 #include <fstream>
-#include <regex>
 #include <sstream>
 
 #include <gtest/gtest.h>
@@ -70,9 +69,9 @@ TEST(Cli, InverseListsSolutionsAndChoosesTheNearest) {
                             kConfig, "--near", "0", "-90", "90", "0", "90", "0"});
   EXPECT_EQ(r.code, kExitOk) << r.err << r.out;
   EXPECT_NE(r.out.find("solutions within joint limits"), std::string::npos) << r.out;
-  EXPECT_TRUE(std::regex_search(
-      r.out,
-      std::regex(R"(chosen A1\.\.A6 \(deg\): +0\.00 +-90\.00 +90\.00 +0\.00 +90\.00 +0\.00)")))
+  EXPECT_NE(
+      r.out.find("chosen A1..A6 (deg):     0.00   -90.00    90.00     0.00    90.00     0.00\n"),
+      std::string::npos)
       << r.out;
 }
 

@@ -1,5 +1,4 @@
 #include <fstream>
-#include <regex>
 
 #include <gtest/gtest.h>
 
@@ -108,8 +107,8 @@ TEST(CellConfig, QuotedNumberIsText) {
 TEST(CellConfig, SyntaxErrorHasALine) {
   const auto problems = ProblemsOf("robot:\n  backend: [twin\n");
   ASSERT_EQ(problems.size(), 1u);
-  EXPECT_TRUE(std::regex_search(problems[0], std::regex(R"(^test\.yaml:\d+: YAML syntax error)")))
-      << problems[0];
+  // yaml-cpp notices the unclosed list at the end of the text, on line 3.
+  EXPECT_EQ(problems[0], "test.yaml:3: YAML syntax error: end of sequence flow not found");
 }
 
 TEST(CellConfig, EmptyFile) {
@@ -200,6 +199,50 @@ TEST(CellConfig, UnreachableCameraHome) {
                              "reach"),
             std::string::npos)
       << problems[0];
+}
+
+TEST(CellConfig, ShapesThatAreNotMaps) {
+  EXPECT_EQ(ProblemsOf("- robot\n- camera\n"),
+            std::vector<std::string>{"test.yaml:1: expected a map of keys, got a list of 2"});
+  std::string text = kMinimal;
+  text += "pellet: 12\n";
+  EXPECT_EQ(ProblemsOf(text),
+            std::vector<std::string>{"test.yaml:14: pellet: expected a map of keys, got '12'"});
+}
+
+TEST(CellConfig, ValuesThatAreNotValues) {
+  std::string text = kMinimal;
+  text += "camera:\n  gain_db:\n  exposure_us: .nan\n";
+  text += "robot_extra: 1\n";
+  text += "scanner:\n  points_per_profile: 640.5\n";
+  const std::vector<std::string> expected = {
+      "test.yaml:16: camera.exposure_us: expected a number, got '.nan'",
+      "test.yaml:15: camera.gain_db: has no value",
+      "test.yaml:19: scanner.points_per_profile: expected a whole number, got '640.5'",
+      "test.yaml:17: robot_extra: unknown key (known here: boat, calibration, camera, cell, "
+      "gripper, pellet, robot, safety, scanner, tube)",
+  };
+  EXPECT_EQ(ProblemsOf(text), expected);
+}
+
+TEST(CellConfig, DuplicateSectionsAreReported) {
+  std::string text = kMinimal;
+  text += "tube:\n  length_mm: 100\n";
+  const auto problems = ProblemsOf(text);
+  ASSERT_EQ(problems.size(), 1u);
+  EXPECT_EQ(problems[0], "test.yaml:14: tube: given twice (first at line 9)");
+}
+
+TEST(CellConfig, BaslerNeedsAWayToFindTheCamera) {
+  std::string text = kMinimal;
+  text += "camera:\n  backend: basler\n";
+  auto problems = ProblemsOf(text);
+  ASSERT_EQ(problems.size(), 1u);
+  EXPECT_EQ(problems[0],
+            "test.yaml:15: camera.backend: basler needs camera.basler.address or "
+            "camera.basler.serial to find the camera");
+  text += "  basler:\n    address: 10.0.0.20\n";
+  EXPECT_TRUE(ProblemsOf(text).empty());
 }
 
 TEST(CellConfig, DefaultFileMatchesTheStructDefaults) {

@@ -1,3 +1,4 @@
+#include <cstdio>
 #include <random>
 #include <set>
 
@@ -70,6 +71,8 @@ TEST(Kr5Inverse, RoundTripsForwardOnRandomConfigurations) {
   std::mt19937_64 rng(7);
   const Kr5Kinematics kr5(FromKuka({0, 0, 180, 0, 0, 0}));
   int max_solutions = 0;
+  double worst_position_m = 0;
+  double worst_angle_rad = 0;
   for (int trial = 0; trial < 10000; ++trial) {
     const Joints q = RandomRegularConfiguration(rng, kr5);
     const Pose X = kr5.Forward(q);
@@ -79,6 +82,8 @@ TEST(Kr5Inverse, RoundTripsForwardOnRandomConfigurations) {
     for (const IkSolution& s : ik.solutions) {
       ASSERT_TRUE(kr5.Limits().Contains(s.q));
       const Pose back = kr5.Forward(s.q);
+      worst_position_m = std::max(worst_position_m, (back.translation() - X.translation()).norm());
+      worst_angle_rad = std::max(worst_angle_rad, RotationAngleBetween(back.linear(), X.linear()));
       ASSERT_LT((back.translation() - X.translation()).norm(), kRoundTripPosition) << trial;
       ASSERT_LT(RotationAngleBetween(back.linear(), X.linear()), kRoundTripAngle) << trial;
     }
@@ -89,6 +94,10 @@ TEST(Kr5Inverse, RoundTripsForwardOnRandomConfigurations) {
   }
   // With A4 and A6 spanning 700 deg, many poses have more than the eight branches.
   EXPECT_GT(max_solutions, 8);
+  std::printf(
+      "IK round trip over 10000 configurations: worst position error %.3g m, worst "
+      "rotation error %.3g rad, up to %d solutions per pose\n",
+      worst_position_m, worst_angle_rad, max_solutions);
 }
 
 TEST(Kr5Inverse, FindsAllEightBranchesWhereTheyExist) {
