@@ -1,4 +1,5 @@
 // binpick robot fk / ik: the KR 5 arc's kinematics in KUKA's conventions.
+#include <cmath>
 #include <cstdio>
 #include <memory>
 #include <optional>
@@ -50,6 +51,19 @@ std::string FormatJoints(const hw::Joints& q) {
   }
   return text;
 }
+
+// Axis values and poses must be ordinary numbers: CLI11 would take "nan", "inf" and "1e309".
+const CLI::Validator kFinite(
+    [](std::string& text) -> std::string {
+      double value = 0;
+      const bool decimal = text.find_first_not_of("0123456789+-.eE") == std::string::npos;
+      if (!decimal || !CLI::detail::lexical_cast(text, value) || !std::isfinite(value) ||
+          std::abs(value) > 1e6) {
+        return "'" + text + "' is not a number between -1e6 and 1e6";
+      }
+      return {};
+    },
+    "NUMBER");
 
 void AddCommonOptions(CLI::App* cmd, RobotOptions& o) {
   o.config = hw::DefaultConfigPath().string();
@@ -141,7 +155,10 @@ void AddRobotCommands(CLI::App& app, CliContext& ctx) {
   CLI::App* fk = robot->add_subcommand(
       "fk",
       "Forward kinematics: axes A1..A6 (deg) to the flange and TCP pose X Y Z A B C (mm, deg)");
-  fk->add_option("A1..A6", fk_options->values, "axis values in degrees")->expected(6)->required();
+  fk->add_option("A1..A6", fk_options->values, "axis values in degrees")
+      ->expected(6)
+      ->required()
+      ->check(kFinite);
   AddCommonOptions(fk, *fk_options);
   fk->callback(Guarded(ctx, [&ctx, fk_options] { return Forward(ctx, *fk_options); }));
 
@@ -154,7 +171,8 @@ void AddRobotCommands(CLI::App& app, CliContext& ctx) {
   ik->add_option("--near", ik_options->near,
                  "choose the solution quickest to reach from these axes A1..A6 (deg); default: "
                  "the configured home")
-      ->expected(6);
+      ->expected(6)
+      ->check(kFinite);
   AddCommonOptions(ik, *ik_options);
   ik->callback(Guarded(ctx, [&ctx, ik_options] { return Inverse(ctx, *ik_options); }));
 }

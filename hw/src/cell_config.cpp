@@ -98,24 +98,30 @@ class Problems {
     if (!key.empty()) text += key + ": ";
     list_.push_back(text + what);
   }
-  // A problem about a key read earlier; its line was remembered.
-  void AddAtKey(const std::string& key, const std::string& what) {
-    const auto found = lines_.find(key);
-    Add(found == lines_.end() ? 0 : found->second, key, what);
+  // A problem found by relating values: reported at the first of `keys` that the file gives.
+  void AddAtFirstGiven(std::initializer_list<const char*> keys, const std::string& what) {
+    for (const char* key : keys) {
+      if (const auto found = lines_.find(key); found != lines_.end()) {
+        Add(found->second, key, what);
+        return;
+      }
+    }
+    Add(0, keys.size() ? *keys.begin() : "", what);
   }
   void Remember(const std::string& key, int line) { lines_[key] = line; }
   void MarkBad(const std::string& key) { bad_.insert(key); }
   // True when the key was given and neither it nor a part of it had a problem: cross-checks
   // look only at values that were read.
-  bool Has(const std::string& key) const {
-    if (!lines_.count(key)) return false;
+  bool Has(const std::string& key) const { return lines_.count(key) > 0 && !IsBad(key); }
+  // True when the key, or a part of it, had a problem.
+  bool IsBad(const std::string& key) const {
     for (const std::string& bad : bad_) {
       if (bad.compare(0, key.size(), key) == 0 &&
           (bad.size() == key.size() || bad[key.size()] == '.' || bad[key.size()] == '[')) {
-        return false;
+        return true;
       }
     }
-    return true;
+    return false;
   }
 
   const std::string& File() const { return file_; }
@@ -146,7 +152,7 @@ class Section {
 
   Section Map(const std::string& key, bool required = false) {
     YAML::Node child = Child(key, required);
-    return Section(*problems_, child, Path(key), child ? LineOf(child) : line_);
+    return Section(*problems_, child, Path(key), child ? KeyLine(key) : line_);
   }
 
   void Double(const std::string& key, double& out_si, double file_to_si, Range range,
@@ -257,10 +263,17 @@ class Section {
                 double file_seconds, Range range, bool required = false) {
     double value = 0;
     const YAML::Node n = ReadNumber(key, value, required);
-    if (n && CheckRange(n, key, value, range)) {
-      out = std::chrono::round<std::chrono::duration<Rep, Period>>(
-          std::chrono::duration<double>(value * file_seconds));
+    if (!n || !CheckRange(n, key, value, range)) return;
+    // Kept in whole ticks of Period: a finer value would be silently rounded (0.0001 s to 0 ms).
+    const double ticks =
+        value * file_seconds * static_cast<double>(Period::den) / static_cast<double>(Period::num);
+    if (std::abs(ticks - std::round(ticks)) > 1e-6 * std::max(1.0, std::abs(ticks))) {
+      const double tick_in_file =
+          static_cast<double>(Period::num) / static_cast<double>(Period::den) / file_seconds;
+      Bad(n, key, "must be a multiple of " + Number(tick_in_file) + ", got " + Number(value));
+      return;
     }
+    out = std::chrono::duration<Rep, Period>(static_cast<Rep>(std::llround(ticks)));
   }
 
   /// Reports keys that are not part of this section, and keys given twice.
@@ -277,6 +290,11 @@ class Section {
         continue;
       }
       if (known_.count(key)) continue;
+      if (key == "<<") {
+        problems_->Add(LineOf(key_node), Path(key),
+                       "YAML merge keys are not supported: write the keys out");
+        continue;
+      }
       std::string what = "unknown key";
       std::string best;
       std::size_t best_distance = 3;
@@ -302,8 +320,8 @@ class Section {
 
  private:
   static bool IsPlainScalar(const YAML::Node& n) {
-    // A quoted scalar ("12") is text, even if it looks like a number.
-    return n.IsScalar() && n.Tag() != "!";
+    // A quoted scalar ("12") or one tagged !!str is text, even if it looks like a number.
+    return n.IsScalar() && n.Tag() != "!" && n.Tag() != "tag:yaml.org,2002:str";
   }
 
   static std::string Describe(const YAML::Node& n) {
@@ -481,65 +499,88 @@ void ReadGeometry(Section& root, CellConfig& cfg) {
   safety.Finish();
 }
 
-// Checks that relate several values. Each problem is reported at the key that is most likely
-// wrong.
+// Checks that relate several values. A check runs only when none of its inputs had a problem
+// of its own (a mistake gets one message, not a cascade), and reports at the first of its keys
+// that the file gives (a value that is only a default has no line).
 void CrossCheck(const CellConfig& cfg, Problems& p) {
+  using Keys = std::initializer_list<const char*>;
+  auto good = [&](Keys keys) {
+    return std::none_of(keys.begin(), keys.end(), [&](const char* k) { return p.IsBad(k); });
+  };
+  auto report = [&](Keys keys, const std::string& what) { p.AddAtFirstGiven(keys, what); };
+
   const auto& k = cfg.camera.intrinsics;
-  if (p.Has("camera.intrinsics.cx_px") && !(k.cx_px >= 0 && k.cx_px <= k.width_px)) {
-    p.AddAtKey("camera.intrinsics.cx_px", "must lie inside the image width [0, " +
-                                              std::to_string(k.width_px) + "], got " +
-                                              Number(k.cx_px));
+  const Keys width_keys = {"camera.intrinsics.cx_px", "camera.intrinsics.width_px"};
+  if (good(width_keys) && !(k.cx_px >= 0 && k.cx_px <= k.width_px)) {
+    report({"camera.intrinsics.cx_px", "camera.intrinsics.width_px", "camera.intrinsics"},
+           "principal point cx = " + Number(k.cx_px) + " px must lie inside the image width [0, " +
+               std::to_string(k.width_px) + "]");
   }
-  if (p.Has("camera.intrinsics.cy_px") && !(k.cy_px >= 0 && k.cy_px <= k.height_px)) {
-    p.AddAtKey("camera.intrinsics.cy_px", "must lie inside the image height [0, " +
-                                              std::to_string(k.height_px) + "], got " +
-                                              Number(k.cy_px));
+  const Keys height_keys = {"camera.intrinsics.cy_px", "camera.intrinsics.height_px"};
+  if (good(height_keys) && !(k.cy_px >= 0 && k.cy_px <= k.height_px)) {
+    report({"camera.intrinsics.cy_px", "camera.intrinsics.height_px", "camera.intrinsics"},
+           "principal point cy = " + Number(k.cy_px) + " px must lie inside the image height [0, " +
+               std::to_string(k.height_px) + "]");
   }
-  if (cfg.camera.backend == CameraBackend::kBasler && cfg.camera.basler.address.empty() &&
+  if (good({"camera.backend", "camera.basler.address", "camera.basler.serial"}) &&
+      cfg.camera.backend == CameraBackend::kBasler && cfg.camera.basler.address.empty() &&
       cfg.camera.basler.serial.empty()) {
-    p.AddAtKey("camera.backend",
-               "basler needs camera.basler.address or camera.basler.serial to find the camera");
+    report({"camera.backend"},
+           "basler needs camera.basler.address or camera.basler.serial to find the camera");
   }
 
   const auto& models = KnownScannerModels();
   const auto model = std::find_if(models.begin(), models.end(), [&](const ScannerModelInfo& m) {
     return m.name == cfg.scanner.model;
   });
-  if (model == models.end()) {
+  bool rate_ok = good({"scanner.profile_rate_hz"});
+  if (good({"scanner.model"}) && model == models.end()) {
     std::string names;
     for (const auto& m : models) names += (names.empty() ? "" : ", ") + m.name;
-    p.AddAtKey("scanner.model", "unknown model '" + cfg.scanner.model + "' (known: " + names + ")");
-  } else if (cfg.scanner.profile_rate_hz > model->max_profile_rate_hz) {
-    p.AddAtKey("scanner.profile_rate_hz", Number(cfg.scanner.profile_rate_hz) +
-                                              " Hz is above the " + model->name + "'s maximum of " +
-                                              Number(model->max_profile_rate_hz) + " Hz");
+    report({"scanner.model"}, "unknown model '" + cfg.scanner.model + "' (known: " + names + ")");
+  } else if (rate_ok && model != models.end() &&
+             cfg.scanner.profile_rate_hz > model->max_profile_rate_hz) {
+    report({"scanner.profile_rate_hz", "scanner.model"},
+           Number(cfg.scanner.profile_rate_hz) + " Hz is above the " + model->name +
+               "'s maximum of " + Number(model->max_profile_rate_hz) + " Hz");
+    rate_ok = false;  // the exposure check below would only repeat this mistake
   }
   const int points = cfg.scanner.points_per_profile;
-  if (points != 160 && points != 320 && points != 640 && points != 1280) {
-    p.AddAtKey("scanner.points_per_profile",
-               "must be 160, 320, 640 or 1280, got " + std::to_string(points));
+  if (good({"scanner.points_per_profile"}) && points != 160 && points != 320 && points != 640 &&
+      points != 1280) {
+    report({"scanner.points_per_profile"},
+           "must be 160, 320, 640 or 1280, got " + std::to_string(points));
   }
   const double profile_period_s = 1.0 / cfg.scanner.profile_rate_hz;
-  if (std::chrono::duration<double>(cfg.scanner.exposure).count() >= profile_period_s) {
-    p.AddAtKey("scanner.exposure_us", Number(static_cast<double>(cfg.scanner.exposure.count())) +
-                                          " us does not fit in one profile period of " +
-                                          Number(profile_period_s * 1e6) + " us at " +
-                                          Number(cfg.scanner.profile_rate_hz) + " Hz");
+  if (rate_ok && good({"scanner.exposure_us"}) &&
+      std::chrono::duration<double>(cfg.scanner.exposure).count() >= profile_period_s) {
+    report({"scanner.exposure_us", "scanner.profile_rate_hz", "scanner"},
+           Number(static_cast<double>(cfg.scanner.exposure.count())) +
+               " us does not fit in one profile period of " + Number(profile_period_s * 1e6) +
+               " us at " + Number(cfg.scanner.profile_rate_hz) + " Hz");
   }
 
-  if (cfg.tube.inner_diameter_m <= cfg.pellet.diameter_m) {
-    p.AddAtKey("tube.inner_diameter_mm", Number(cfg.tube.inner_diameter_m * 1e3) +
-                                             " mm leaves no clearance for a pellet of diameter " +
-                                             Number(cfg.pellet.diameter_m * 1e3) + " mm");
+  const Keys tube_keys = {"tube.inner_diameter_mm", "pellet.diameter_mm"};
+  if (good(tube_keys) && cfg.tube.inner_diameter_m <= cfg.pellet.diameter_m) {
+    report({"tube.inner_diameter_mm", "pellet.diameter_mm", "tube"},
+           "the tube's inner diameter of " + Number(cfg.tube.inner_diameter_m * 1e3) +
+               " mm leaves no clearance for a pellet of diameter " +
+               Number(cfg.pellet.diameter_m * 1e3) + " mm");
   }
-  if (std::max(cfg.pellet.diameter_m, cfg.pellet.length_m) >=
-      std::min(cfg.boat.interior_length_m, cfg.boat.interior_width_m)) {
-    p.AddAtKey("pellet.diameter_mm", "a pellet does not fit in the boat interior");
+  const Keys fit_keys = {"pellet.diameter_mm", "pellet.length_mm", "boat.interior_width_mm",
+                         "boat.interior_length_mm"};
+  if (good(fit_keys) && std::max(cfg.pellet.diameter_m, cfg.pellet.length_m) >=
+                            std::min(cfg.boat.interior_length_m, cfg.boat.interior_width_m)) {
+    report({"pellet.diameter_mm", "pellet.length_mm", "boat.interior_width_mm",
+            "boat.interior_length_mm", "pellet", "boat"},
+           "a pellet does not fit in the boat interior");
   }
-  if (cfg.gripper.cup_diameter_m > cfg.pellet.diameter_m) {
-    p.AddAtKey("gripper.cup_diameter_mm",
-               Number(cfg.gripper.cup_diameter_m * 1e3) + " mm is wider than the pellet (" +
-                   Number(cfg.pellet.diameter_m * 1e3) + " mm): the cup cannot seal on its end");
+  const Keys cup_keys = {"gripper.cup_diameter_mm", "pellet.diameter_mm"};
+  if (good(cup_keys) && cfg.gripper.cup_diameter_m > cfg.pellet.diameter_m) {
+    report({"gripper.cup_diameter_mm", "pellet.diameter_mm", "gripper"},
+           "the cup's " + Number(cfg.gripper.cup_diameter_m * 1e3) +
+               " mm is wider than the pellet (" + Number(cfg.pellet.diameter_m * 1e3) +
+               " mm): it cannot seal on its end");
   }
 
   // The safety envelope, then what must lie inside it.
@@ -547,10 +588,10 @@ void CrossCheck(const CellConfig& cfg, Problems& p) {
   bool envelope_ok = p.Has("safety.workspace_min_mm") && p.Has("safety.workspace_max_mm");
   for (int i = 0; envelope_ok && i < 3; ++i) {
     if (env.workspace_min[i] >= env.workspace_max[i]) {
-      p.AddAtKey("safety.workspace_min_mm",
-                 std::string("xyz").substr(static_cast<std::size_t>(i), 1) + " = " +
-                     Number(env.workspace_min[i] * 1e3) + " mm is not below workspace_max_mm (" +
-                     Number(env.workspace_max[i] * 1e3) + " mm)");
+      report({"safety.workspace_min_mm"},
+             std::string("xyz").substr(static_cast<std::size_t>(i), 1) + " = " +
+                 Number(env.workspace_min[i] * 1e3) + " mm is not below workspace_max_mm (" +
+                 Number(env.workspace_max[i] * 1e3) + " mm)");
       envelope_ok = false;
     }
   }
@@ -559,7 +600,7 @@ void CrossCheck(const CellConfig& cfg, Problems& p) {
       if (!p.Has(key)) return;
       const std::string violation = env.Violation(p_Base);
       if (!violation.empty()) {
-        p.AddAtKey(key, std::string(what) + " lies outside the safety envelope: " + violation);
+        report({key}, std::string(what) + " lies outside the safety envelope: " + violation);
       }
     };
     must_be_inside("robot.camera_home", cfg.robot.X_BaseTcp_camera_home.translation(),
@@ -571,17 +612,17 @@ void CrossCheck(const CellConfig& cfg, Problems& p) {
   // The arm must be able to stand where the configuration says.
   const Kr5Kinematics kinematics(cfg.calibration.X_FlangeTcp);
   const int joint = kinematics.Limits().FirstViolation(cfg.robot.home);
-  if (p.Has("robot.home_deg") && joint >= 0) {
-    p.AddAtKey("robot.home_deg", "A" + std::to_string(joint + 1) + " = " +
-                                     Number(RadToDeg(cfg.robot.home[joint])) +
-                                     " deg is outside its limits [" +
-                                     Number(RadToDeg(kinematics.Limits().min[joint])) + ", " +
-                                     Number(RadToDeg(kinematics.Limits().max[joint])) + "]");
+  if (good({"robot.home_deg"}) && joint >= 0) {
+    report({"robot.home_deg", "robot"},
+           "A" + std::to_string(joint + 1) + " = " + Number(RadToDeg(cfg.robot.home[joint])) +
+               " deg is outside its limits [" + Number(RadToDeg(kinematics.Limits().min[joint])) +
+               ", " + Number(RadToDeg(kinematics.Limits().max[joint])) + "]");
   }
-  if (p.Has("robot.camera_home")) {
+  if (p.Has("robot.camera_home") && p.Has("calibration.X_FlangeTcp") && good({"robot.home_deg"})) {
     const IkResult ik = kinematics.Inverse(cfg.robot.X_BaseTcp_camera_home, cfg.robot.home);
-    if (!ik.Reachable())
-      p.AddAtKey("robot.camera_home", "unreachable with X_FlangeTcp: " + ik.reason);
+    if (!ik.Reachable()) {
+      report({"robot.camera_home"}, "unreachable with X_FlangeTcp: " + ik.reason);
+    }
   }
 }
 
@@ -589,7 +630,12 @@ CellConfig Parse(const std::string& text, const std::string& name) {
   Problems problems(name);
   YAML::Node root;
   try {
-    root = YAML::Load(text);
+    const std::vector<YAML::Node> documents = YAML::LoadAll(text);
+    if (!documents.empty()) root = documents.front();
+    if (documents.size() > 1) {
+      problems.Add(LineOf(documents[1]), "",
+                   "a second YAML document (after ---): a cell configuration is one document");
+    }
   } catch (const YAML::ParserException& e) {
     problems.Add(e.mark.line + 1, "", "YAML syntax error: " + e.msg);
     throw ConfigError(problems.List());
@@ -637,7 +683,9 @@ std::string SafetyEnvelope::Violation(const Eigen::Vector3d& p) const {
   const char* axes = "XYZ";
   for (int i = 0; i < 3; ++i) {
     char part[160] = "";
-    if (p[i] < workspace_min[i]) {
+    if (std::isnan(p[i])) {
+      std::snprintf(part, sizeof part, "%c is not a number", axes[i]);
+    } else if (p[i] < workspace_min[i]) {
       std::snprintf(part, sizeof part, "%c = %.1f mm is %.1f mm below the minimum %.1f mm", axes[i],
                     p[i] * 1e3, (workspace_min[i] - p[i]) * 1e3, workspace_min[i] * 1e3);
     } else if (p[i] > workspace_max[i]) {

@@ -3,6 +3,7 @@
 #include <cstdio>
 #include <limits>
 
+#include <binpick/hw/errors.hpp>
 #include <binpick/hw/kr5.hpp>
 
 namespace binpick::hw {
@@ -140,6 +141,8 @@ std::vector<IkSolution> Kr5Kinematics::InverseFlangeAllBranches(
     cos_elbow = std::clamp(cos_elbow, -1.0, 1.0);
     const double elbow = std::acos(cos_elbow);
     for (const bool elbow_down : {false, true}) {
+      // Stretched or folded arm: both elbow solutions are the same configuration.
+      if (elbow_down && elbow < kSingularEps) continue;
       const double theta = elbow_down ? -elbow : elbow;  // q3 + forearm angle
       const double q3 = theta - kForearmAngle;
       const double q2 = std::atan2(v, u) -
@@ -180,6 +183,12 @@ std::vector<IkSolution> Kr5Kinematics::InverseFlangeAllBranches(
 }
 
 IkResult Kr5Kinematics::Inverse(const Pose& X_BaseTcp, const std::optional<Joints>& q_near) const {
+  if (!X_BaseTcp.matrix().allFinite()) {
+    throw Error("inverse kinematics: the target pose has a non-finite value");
+  }
+  if (q_near && !q_near->allFinite()) {
+    throw Error("inverse kinematics: the reference configuration has a non-finite value");
+  }
   IkResult result;
   const Pose X_BaseFlange = X_BaseTcp * X_TcpFlange_;
   const std::vector<IkSolution> branches = InverseFlangeAllBranches(X_BaseFlange, q_near);
@@ -250,7 +259,7 @@ IkResult Kr5Kinematics::Inverse(const Pose& X_BaseTcp, const std::optional<Joint
     double best = std::numeric_limits<double>::infinity();
     for (std::size_t i = 0; i < result.solutions.size(); ++i) {
       const double cost = MotionCost(result.solutions[i].q, *q_near, limits_.max_velocity);
-      if (cost < best) {
+      if (!result.nearest || cost < best) {
         best = cost;
         result.nearest = i;
       }

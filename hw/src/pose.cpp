@@ -41,19 +41,21 @@ KukaPose ToKuka(const Pose& X) {
   k.x_mm = X.translation().x() * 1e3;
   k.y_mm = X.translation().y() * 1e3;
   k.z_mm = X.translation().z() * 1e3;
-  const double cos_b = std::hypot(R(0, 0), R(1, 0));
-  double a = 0.0;
-  double b = std::atan2(-R(2, 0), cos_b);
-  double c = 0.0;
-  if (cos_b > kGimbalCosEpsilon) {
-    a = std::atan2(R(1, 0), R(0, 0));
-    c = std::atan2(R(2, 1), R(2, 2));
-  } else {
-    // B = +-90 deg: only A - C (B = +90) or A + C (B = -90) is defined. With A = 0 the second row
-    // of Rz(0) * Ry(B) * Rx(C) is (0, cos C, -sin C) whatever B is, so C = atan2(-r23, r22).
-    b = R(2, 0) < 0.0 ? kPi / 2.0 : -kPi / 2.0;
-    c = std::atan2(-R(1, 2), R(1, 1));
+  if (!X.matrix().allFinite()) {
+    const double nan = std::nan("");
+    return {nan, nan, nan, nan, nan, nan};
   }
+  const double cos_b = std::hypot(R(0, 0), R(1, 0));
+  const double b = cos_b > kGimbalCosEpsilon ? std::atan2(-R(2, 0), cos_b)
+                                             : (R(2, 0) < 0.0 ? kPi / 2.0 : -kPi / 2.0);
+  // At B = +-90 deg only A - C (B = +90) or A + C (B = -90) is defined: take A = 0 there.
+  const double a = cos_b > kGimbalCosEpsilon ? std::atan2(R(1, 0), R(0, 0)) : 0.0;
+  // C from what remains once A is undone: the second row of Rz(A)^T R = Ry(B) Rx(C) is
+  // (0, cos C, -sin C) whatever B is. Unlike atan2(r32, r33), this stays exact as B nears
+  // +-90 deg, where r32 and r33 vanish.
+  const double sa = std::sin(a);
+  const double ca = std::cos(a);
+  const double c = std::atan2(sa * R(0, 2) - ca * R(1, 2), ca * R(1, 1) - sa * R(0, 1));
   // (-180, 180]: a hair above -180 (rounding in atan2) is taken as +180, so that the same
   // orientation does not print as 180 one time and -180 the next.
   auto half_open = [](double rad) {

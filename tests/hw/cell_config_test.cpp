@@ -162,13 +162,14 @@ colour: blue
       "test.yaml:23: calibration.X_FlangeScanner: given twice (first at line 22)",
       "test.yaml:32: colour: unknown key (known here: boat, calibration, camera, cell, gripper, "
       "pellet, robot, safety, scanner, tube)",
-      "test.yaml:15: camera.intrinsics.cx_px: must lie inside the image width [0, 1280], got 2000",
+      "test.yaml:15: camera.intrinsics.cx_px: principal point cx = 2000 px must lie inside the "
+      "image width [0, 1280]",
       "test.yaml:17: scanner.model: unknown model 'scanCONTROL9999' (known: scanCONTROL2900-50, "
       "scanCONTROL2900-100)",
       "test.yaml:18: scanner.exposure_us: 50000 us does not fit in one profile period of 10000 us "
       "at 100 Hz",
-      "test.yaml:28: tube.inner_diameter_mm: 11 mm leaves no clearance for a pellet of diameter "
-      "12 mm",
+      "test.yaml:28: tube.inner_diameter_mm: the tube's inner diameter of 11 mm leaves no "
+      "clearance for a pellet of diameter 12 mm",
       "test.yaml:5: robot.home_deg: A3 = 170 deg is outside its limits [-15, 158]",
   };
   EXPECT_EQ(ProblemsOf(text), expected);
@@ -247,17 +248,128 @@ TEST(CellConfig, BaslerNeedsAWayToFindTheCamera) {
 
 TEST(CellConfig, DefaultFileMatchesTheStructDefaults) {
   // The structs' defaults describe the twin cell, as scenes/cell.yaml does; a drift between the
-  // two would make a minimal file mean something other than the default one.
-  const CellConfig file = LoadCellConfig(kDefaultConfig);
-  const CellConfig defaults;
-  EXPECT_EQ(file.scanner.model, defaults.scanner.model);
-  EXPECT_EQ(file.scanner.points_per_profile, defaults.scanner.points_per_profile);
-  EXPECT_DOUBLE_EQ(file.scanner.profile_rate_hz, defaults.scanner.profile_rate_hz);
-  EXPECT_DOUBLE_EQ(file.pellet.length_m, defaults.pellet.length_m);
-  EXPECT_DOUBLE_EQ(file.boat.wall_height_m, defaults.boat.wall_height_m);
-  EXPECT_EQ(file.robot.kuka.max_late_packets, defaults.robot.kuka.max_late_packets);
-  EXPECT_TRUE(file.robot.home.isApprox(defaults.robot.home));
+  // two would make a minimal file mean something other than the default one. Poses are required
+  // keys and have no meaningful default.
+  const CellConfig f = LoadCellConfig(kDefaultConfig);
+  const CellConfig d;
+  EXPECT_EQ(f.robot.backend, d.robot.backend);
+  EXPECT_TRUE(f.robot.home.isApprox(d.robot.home));
+  EXPECT_EQ(f.robot.pose_history, d.robot.pose_history);
+  EXPECT_DOUBLE_EQ(f.robot.speeds.ptp_fraction, d.robot.speeds.ptp_fraction);
+  EXPECT_DOUBLE_EQ(f.robot.speeds.acceleration_fraction, d.robot.speeds.acceleration_fraction);
+  EXPECT_DOUBLE_EQ(f.robot.speeds.lin_speed_mps, d.robot.speeds.lin_speed_mps);
+  EXPECT_DOUBLE_EQ(f.robot.speeds.scan_speed_mps, d.robot.speeds.scan_speed_mps);
+  EXPECT_DOUBLE_EQ(f.robot.speeds.approach_m, d.robot.speeds.approach_m);
+  EXPECT_EQ(f.robot.kuka.listen_address, d.robot.kuka.listen_address);
+  EXPECT_EQ(f.robot.kuka.port, d.robot.kuka.port);
+  EXPECT_EQ(f.robot.kuka.controller_address, d.robot.kuka.controller_address);
+  EXPECT_EQ(f.robot.kuka.cycle, d.robot.kuka.cycle);
+  EXPECT_EQ(f.robot.kuka.max_late_packets, d.robot.kuka.max_late_packets);
+  EXPECT_EQ(f.robot.kuka.command_timeout, d.robot.kuka.command_timeout);
+  EXPECT_EQ(f.camera.backend, d.camera.backend);
+  EXPECT_EQ(f.camera.exposure, d.camera.exposure);
+  EXPECT_DOUBLE_EQ(f.camera.gain_db, d.camera.gain_db);
+  EXPECT_EQ(f.camera.trigger, d.camera.trigger);
+  EXPECT_EQ(f.camera.intrinsics.width_px, d.camera.intrinsics.width_px);
+  EXPECT_EQ(f.camera.intrinsics.height_px, d.camera.intrinsics.height_px);
+  EXPECT_DOUBLE_EQ(f.camera.intrinsics.fx_px, d.camera.intrinsics.fx_px);
+  EXPECT_DOUBLE_EQ(f.camera.intrinsics.fy_px, d.camera.intrinsics.fy_px);
+  EXPECT_DOUBLE_EQ(f.camera.intrinsics.cx_px, d.camera.intrinsics.cx_px);
+  EXPECT_DOUBLE_EQ(f.camera.intrinsics.cy_px, d.camera.intrinsics.cy_px);
+  EXPECT_EQ(f.camera.intrinsics.distortion, d.camera.intrinsics.distortion);
+  EXPECT_EQ(f.camera.basler.address, d.camera.basler.address);
+  EXPECT_EQ(f.camera.basler.packet_size_bytes, d.camera.basler.packet_size_bytes);
+  EXPECT_EQ(f.camera.basler.inter_packet_delay_ticks, d.camera.basler.inter_packet_delay_ticks);
+  EXPECT_EQ(f.camera.basler.timeout, d.camera.basler.timeout);
+  EXPECT_EQ(f.scanner.backend, d.scanner.backend);
+  EXPECT_EQ(f.scanner.model, d.scanner.model);
+  EXPECT_DOUBLE_EQ(f.scanner.profile_rate_hz, d.scanner.profile_rate_hz);
+  EXPECT_EQ(f.scanner.points_per_profile, d.scanner.points_per_profile);
+  EXPECT_EQ(f.scanner.exposure, d.scanner.exposure);
+  EXPECT_EQ(f.calibration.scanner_time_offset, d.calibration.scanner_time_offset);
+  EXPECT_DOUBLE_EQ(f.boat.interior_length_m, d.boat.interior_length_m);
+  EXPECT_DOUBLE_EQ(f.boat.interior_width_m, d.boat.interior_width_m);
+  EXPECT_DOUBLE_EQ(f.boat.wall_height_m, d.boat.wall_height_m);
+  EXPECT_DOUBLE_EQ(f.boat.wall_thickness_m, d.boat.wall_thickness_m);
+  EXPECT_DOUBLE_EQ(f.pellet.diameter_m, d.pellet.diameter_m);
+  EXPECT_DOUBLE_EQ(f.pellet.length_m, d.pellet.length_m);
+  EXPECT_DOUBLE_EQ(f.pellet.density_kg_m3, d.pellet.density_kg_m3);
+  EXPECT_DOUBLE_EQ(f.tube.inner_diameter_m, d.tube.inner_diameter_m);
+  EXPECT_DOUBLE_EQ(f.tube.length_m, d.tube.length_m);
+  EXPECT_DOUBLE_EQ(f.tube.mouth_uncertainty_m, d.tube.mouth_uncertainty_m);
+  EXPECT_DOUBLE_EQ(f.gripper.cup_diameter_m, d.gripper.cup_diameter_m);
+  EXPECT_DOUBLE_EQ(f.gripper.rod_diameter_m, d.gripper.rod_diameter_m);
   EXPECT_FALSE(ReadFile(kDefaultConfig).empty());
+}
+
+TEST(CellConfig, AMistakeDoesNotCascadeIntoOtherChecks) {
+  // A rate above the model's maximum would also make the default exposure not fit in a period:
+  // one mistake, one message.
+  std::string text = kMinimal;
+  text += "scanner:\n  profile_rate_hz: 5000\n";
+  EXPECT_EQ(ProblemsOf(text),
+            std::vector<std::string>{"test.yaml:15: scanner.profile_rate_hz: 5000 Hz is above the "
+                                     "scanCONTROL2900-50's maximum of 200 Hz"});
+  // A wide pellet against the default tube is reported where the file has a line.
+  text = kMinimal;
+  text += "pellet:\n  diameter_mm: 13.5\n";
+  EXPECT_EQ(ProblemsOf(text),
+            std::vector<std::string>{"test.yaml:15: pellet.diameter_mm: the tube's inner diameter "
+                                     "of 13 mm leaves no clearance for a pellet of diameter 13.5 "
+                                     "mm"});
+  // A broken tool transform does not also make the camera home look unreachable.
+  text = kMinimal;
+  const std::string tcp = "X_FlangeTcp: {xyz_mm: [0, 0, 180], abc_deg: [90, 0, 0]}";
+  ASSERT_NE(text.find(tcp), std::string::npos);
+  text.replace(text.find(tcp), tcp.size(), "X_FlangeTcp: {xyz_mm: [0, 0], abc_deg: [90, 0, 0]}");
+  EXPECT_EQ(ProblemsOf(text),
+            std::vector<std::string>{"test.yaml:4: calibration.X_FlangeTcp.xyz_mm: expected a list "
+                                     "of 3 numbers, got a list of 2"});
+}
+
+TEST(CellConfig, PrincipalPointAgainstAGivenImageSize) {
+  std::string text = kMinimal;
+  text += "camera:\n  intrinsics:\n    width_px: 600\n    height_px: 480\n";
+  const std::vector<std::string> expected = {
+      "test.yaml:16: camera.intrinsics.width_px: principal point cx = 640 px must lie inside the "
+      "image width [0, 600]",
+      "test.yaml:17: camera.intrinsics.height_px: principal point cy = 512 px must lie inside the "
+      "image height [0, 480]",
+  };
+  EXPECT_EQ(ProblemsOf(text), expected);
+}
+
+TEST(CellConfig, DurationsFinerThanTheirResolution) {
+  // Kept as std::chrono::milliseconds: 0.0001 s would silently become 0 ms, 12.4 ms 12 ms.
+  std::string text = kMinimal;
+  const std::string section = "robot:\n";
+  text.insert(text.find(section) + section.size(),
+              "  kuka:\n    command_timeout_s: 0.0001\n    cycle_ms: 12.4\n");
+  const std::vector<std::string> expected = {
+      "test.yaml:4: robot.kuka.cycle_ms: must be a multiple of 1, got 12.4",
+      "test.yaml:3: robot.kuka.command_timeout_s: must be a multiple of 0.001, got 0.0001",
+  };
+  EXPECT_EQ(ProblemsOf(text), expected);
+}
+
+TEST(CellConfig, OneDocumentAndNoMergeKeys) {
+  std::string text = kMinimal;
+  text += "---\nrobot: {backend: fanuc}\n";
+  EXPECT_EQ(ProblemsOf(text),
+            std::vector<std::string>{"test.yaml:15: a second YAML document (after ---): a cell "
+                                     "configuration is one document"});
+  text = kMinimal;
+  text += "pellet:\n  <<: {diameter_mm: 12}\n";
+  EXPECT_EQ(ProblemsOf(text),
+            std::vector<std::string>{
+                "test.yaml:15: pellet.<<: YAML merge keys are not supported: write the keys out"});
+}
+
+TEST(CellConfig, TaggedStringIsText) {
+  std::string text = kMinimal;
+  text += "pellet:\n  length_mm: !!str 14\n";
+  EXPECT_EQ(ProblemsOf(text), std::vector<std::string>{
+                                  "test.yaml:15: pellet.length_mm: expected a number, got '14'"});
 }
 
 }  // namespace

@@ -75,14 +75,38 @@ TEST(PoseHistory, BoundedCapacityDropsTheOldest) {
   EXPECT_THROW(h.At(milliseconds(12 * 89)), PoseHistoryError);
 }
 
-TEST(PoseHistory, BetweenKeepsTheSamplesInTheWindow) {
-  const PoseHistory h = Sampled(100);
+TEST(PoseHistory, BetweenAnswersForTheWholeWindow) {
+  const PoseHistory h = Sampled(100);  // 0 .. 1188 ms every 12 ms
   const PoseHistory w = h.Between(milliseconds(100), milliseconds(200));
-  EXPECT_EQ(w.Begin(), milliseconds(108));
-  EXPECT_EQ(w.End(), milliseconds(192));
-  EXPECT_EQ(w.Size(), 8u);
+  // 108 .. 192 lie inside; 96 and 204 bracket the ends so that At() covers [100, 200].
+  EXPECT_EQ(w.Begin(), milliseconds(96));
+  EXPECT_EQ(w.End(), milliseconds(204));
+  EXPECT_EQ(w.Size(), 10u);
   EXPECT_EQ(w.MaxGap(), h.MaxGap());
+  for (int t = 100; t <= 200; t += 5) {
+    EXPECT_TRUE(w.At(milliseconds(t)).isApprox(h.At(milliseconds(t)), 1e-12)) << t;
+  }
+  // Exactly on samples: no extra bracket needed.
+  const PoseHistory exact = h.Between(milliseconds(120), milliseconds(240));
+  EXPECT_EQ(exact.Begin(), milliseconds(120));
+  EXPECT_EQ(exact.End(), milliseconds(240));
+  // Windows reaching past the record keep what there is.
+  const PoseHistory tail = h.Between(milliseconds(1180), milliseconds(5000));
+  EXPECT_EQ(tail.Begin(), milliseconds(1176));
+  EXPECT_EQ(tail.End(), milliseconds(1188));
+  EXPECT_TRUE(h.Between(milliseconds(200), milliseconds(100)).Empty());
   EXPECT_THROW(PoseHistory().Begin(), PoseHistoryError);
+}
+
+TEST(PoseHistory, RingKeepsOrderAcrossTheWrap) {
+  PoseHistory h(4, milliseconds(50));
+  for (int i = 0; i < 11; ++i) h.Append(milliseconds(12 * i), Truth(0.012 * i));
+  ASSERT_EQ(h.Size(), 4u);
+  for (std::size_t i = 0; i < 4; ++i) {
+    EXPECT_EQ(h.Sample(i).stamp, milliseconds(12 * (7 + static_cast<int>(i))));
+  }
+  EXPECT_LT((h.At(milliseconds(90)).translation() - Truth(0.090).translation()).norm(), 1e-12);
+  EXPECT_THROW(h.At(milliseconds(80)), PoseHistoryError);
 }
 
 }  // namespace

@@ -56,8 +56,8 @@ struct RobotConfig {
 struct CameraIntrinsics {
   int width_px = 1280;
   int height_px = 1024;
-  double fx_px = 2400.0;
-  double fy_px = 2400.0;
+  double fx_px = 1800.0;
+  double fy_px = 1800.0;
   double cx_px = 640.0;
   double cy_px = 512.0;
   std::array<double, 5> distortion{0, 0, 0, 0, 0};

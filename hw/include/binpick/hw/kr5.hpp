@@ -92,6 +92,7 @@ class Kr5Kinematics {
   /// (wrist centre on the A1 axis) A1 is taken from q_near (or 0).
   /// When q_near is given, `nearest` indexes the solution with the smallest weighted joint
   /// distance to it (each axis weighted by 1 / max speed, so it is the quickest to reach).
+  /// Throws binpick::Error when the pose or q_near holds a NaN or infinity.
   IkResult Inverse(const Pose& X_BaseTcp, const std::optional<Joints>& q_near = std::nullopt) const;
 
   /// Every analytic branch for the flange pose, ignoring joint limits, each with joints wrapped

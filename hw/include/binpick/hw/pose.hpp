@@ -31,7 +31,8 @@ Pose FromKuka(const KukaPose& kuka);
 
 /// A pose (m) to KUKA X Y Z A B C (mm, deg); A and C in (-180, 180], B in [-90, 90].
 /// At the singularity B = +-90 deg, A and C are not unique: A is set to 0 and C carries the
-/// whole rotation about the vertical, so that FromKuka(ToKuka(X)) reproduces X.
+/// whole rotation about the vertical, so that FromKuka(ToKuka(X)) reproduces X. A pose with a
+/// non-finite entry gives all NaN.
 KukaPose ToKuka(const Pose& X);
 
 /// Rotation matrix for KUKA angles in radians: Rz(a) * Ry(b) * Rx(c).
@@ -57,8 +58,8 @@ double RoundForPrinting(double value, int decimals);
 std::string FormatKuka(const KukaPose& kuka);
 
 constexpr double kPi = 3.14159265358979323846;
-constexpr double DegToRad(double deg) { return deg * kPi / 180.0; }
-constexpr double RadToDeg(double rad) { return rad * 180.0 / kPi; }
+constexpr double DegToRad(double deg) { return deg * (kPi / 180.0); }
+constexpr double RadToDeg(double rad) { return rad * (180.0 / kPi); }
 
 /// Wraps an angle (rad) into (-pi, pi].
 double WrapAngle(double rad);

@@ -2,9 +2,9 @@
 #pragma once
 
 #include <cstddef>
-#include <deque>
 #include <optional>
 #include <string>
+#include <vector>
 
 #include <binpick/hw/pose.hpp>
 #include <binpick/hw/time.hpp>
@@ -20,10 +20,12 @@ struct TimedPose {
 /// A bounded, time-ordered record of poses (the robot publishes one every 12 ms on the KUKA
 /// link) that answers the pose at any time inside the recorded span by interpolation.
 ///
-/// Not thread-safe: the robot drivers own one and hand out copies (see Robot::PosesBetween).
+/// With a capacity, the samples live in a ring allocated once at construction: Append() never
+/// allocates, so a cyclic thread may call it. Not thread-safe: a driver that shares one between
+/// threads guards it and hands out copies (see Robot::PosesBetween).
 class PoseHistory {
  public:
-  /// capacity: samples kept; the oldest are dropped beyond it (0 = unbounded).
+  /// capacity: samples kept; the oldest are dropped beyond it (0 = unbounded, grows as needed).
   /// max_gap: the largest spacing between two samples that At() interpolates across; a query
   /// that falls into a wider gap throws, because the pose stream was interrupted there.
   explicit PoseHistory(std::size_t capacity = 0,
@@ -42,24 +44,31 @@ class PoseHistory {
   /// As At(), but std::nullopt instead of throwing.
   std::optional<Pose> TryAt(Timestamp t) const;
 
-  /// The samples with stamps in [begin, end], as a new history with the same settings.
+  /// The samples that At() needs to answer for every t in [begin, end]: those inside the
+  /// window plus the nearest one before begin and after end, as an unbounded history with the
+  /// same max_gap.
   PoseHistory Between(Timestamp begin, Timestamp end) const;
 
-  bool Empty() const { return samples_.empty(); }
-  std::size_t Size() const { return samples_.size(); }
+  bool Empty() const { return size_ == 0; }
+  std::size_t Size() const { return size_; }
+  /// The i-th sample, oldest first (i < Size()).
+  const TimedPose& Sample(std::size_t i) const;
   /// Stamp of the oldest / newest sample; throws PoseHistoryError when empty.
   Timestamp Begin() const;
   Timestamp End() const;
   Timestamp MaxGap() const { return max_gap_; }
-  const std::deque<TimedPose>& Samples() const { return samples_; }
 
  private:
+  // Index of the first sample with stamp >= t (Size() if none).
+  std::size_t LowerBound(Timestamp t) const;
   // Returns the pose or, when there is none, fills *why (if given) with the reason.
   std::optional<Pose> Lookup(Timestamp t, std::string* why) const;
 
   std::size_t capacity_;
   Timestamp max_gap_;
-  std::deque<TimedPose> samples_;
+  std::vector<TimedPose> samples_;  // a ring of capacity_ when bounded, else in order
+  std::size_t head_ = 0;            // index of the oldest sample in samples_
+  std::size_t size_ = 0;
 };
 
 }  // namespace binpick::hw
