@@ -24,19 +24,27 @@ if(BINPICK_WITH_TWIN)
   gtest_discover_tests(binpick_twin_tests DISCOVERY_TIMEOUT 60 PROPERTIES LABELS twin)
 endif()
 
-# The executable itself: exit codes and output as a script sees them.
-set(binpick_exe $<TARGET_FILE:binpick>)
-add_test(NAME cli.fk_reference_pose
-         COMMAND binpick robot fk 0 -90 90 0 90 0 --flange)
-set_tests_properties(cli.fk_reference_pose PROPERTIES LABELS cli
-                     PASS_REGULAR_EXPRESSION "flange \\(mm, deg\\):  X 800.00 Y 0.00 Z 1005.00")
-add_test(NAME cli.ik_unreachable_exits_4
-         COMMAND sh -c "${binpick_exe} robot ik 2500 0 800 0 0 180 --flange; test $? -eq 4")
-set_tests_properties(cli.ik_unreachable_exits_4 PROPERTIES LABELS cli)
-add_test(NAME cli.config_check_default
-         COMMAND binpick config check ${BINPICK_SCENES_DIR}/cell.yaml)
-set_tests_properties(cli.config_check_default PROPERTIES LABELS cli
-                     PASS_REGULAR_EXPRESSION ": ok \\(cell 'binpick-twin'\\)")
+# The executable itself, as a script sees it: exit code and output both checked
+# (PASS_REGULAR_EXPRESSION alone would ignore the exit code).
+function(binpick_cli_test name expected_exit pattern)
+  # sh -c SCRIPT NAME EXIT PATTERN COMMAND...: arguments pass through untouched by quoting.
+  add_test(NAME cli.${name}
+           COMMAND sh -c [=[expected=$1; pattern=$2; shift 2; out=$("$@" 2>&1); code=$?
+printf '%s\n' "$out"; echo "exit code $code, expected $expected"
+test "$code" -eq "$expected" && printf '%s\n' "$out" | grep -qF -e "$pattern"]=]
+                   cli_test ${expected_exit} ${pattern} $<TARGET_FILE:binpick> ${ARGN})
+  set_tests_properties(cli.${name} PROPERTIES LABELS cli)
+endfunction()
+binpick_cli_test(fk_reference_pose 0 "flange (mm, deg):  X 800.00 Y 0.00 Z 1005.00"
+                 robot fk 0 -90 90 0 90 0 --flange)
+binpick_cli_test(ik_unreachable 4 "unreachable: out of reach"
+                 robot ik 2500 0 800 0 0 180 --flange)
+binpick_cli_test(config_check_default 0 ": ok (cell 'binpick-twin')"
+                 config check ${BINPICK_SCENES_DIR}/cell.yaml)
+binpick_cli_test(config_check_missing 3 "cannot open cell configuration"
+                 config check /nonexistent/cell.yaml)
+binpick_cli_test(usage_error 2 "Run with --help"
+                 robot fk 1 2 3)
 
 # Benchmarks: built with the tests, run by ci/bench (not by ctest: timings are not assertions).
 find_package(benchmark REQUIRED)

@@ -412,7 +412,7 @@ void ReadRobot(Section s, RobotConfig& robot) {
   speeds.Finish();
   Section kuka = s.Map("kuka");
   kuka.Address("listen_address", robot.kuka.listen_address, false);
-  kuka.Int("port", robot.kuka.port, Between(1, 65535));
+  kuka.Int("port", robot.kuka.port, Between(0, 65535));  // 0: any free port (tests)
   kuka.Address("controller_address", robot.kuka.controller_address, false);
   kuka.Duration("cycle_ms", robot.kuka.cycle, 1e-3, Between(1, 100));
   kuka.Int("max_late_packets", robot.kuka.max_late_packets, Between(1, 1000));

@@ -17,11 +17,18 @@ std::string_view ToString(LifecycleState state) {
   return "?";
 }
 
+Device::~Device() {
+  if (State() != LifecycleState::kUnconfigured) {
+    spdlog::error("{}: destroyed while {}: its implementation does not call ShutdownNoThrow()",
+                  name_, ToString(State()));
+  }
+}
+
 void Device::Transition(LifecycleState from, LifecycleState to, std::string_view name,
                         void (Device::*step)()) {
-  if (state_ != from) {
+  if (State() != from) {
     throw LifecycleError(name_ + ": cannot " + std::string(name) + " while " +
-                         std::string(ToString(state_)) + " (needs " + std::string(ToString(from)) +
+                         std::string(ToString(State())) + " (needs " + std::string(ToString(from)) +
                          ")");
   }
   (this->*step)();  // throws: state unchanged
@@ -46,18 +53,28 @@ void Device::Cleanup() {
 }
 
 void Device::RequireActive(std::string_view operation) const {
-  if (state_ != LifecycleState::kActive) {
+  if (State() != LifecycleState::kActive) {
     throw LifecycleError(name_ + ": " + std::string(operation) +
-                         " needs the device active, it is " + std::string(ToString(state_)));
+                         " needs the device active, it is " + std::string(ToString(State())));
   }
 }
 
 void Device::ShutdownNoThrow() noexcept {
-  try {
-    if (state_ == LifecycleState::kActive) Deactivate();
-    if (state_ == LifecycleState::kInactive) Cleanup();
-  } catch (const std::exception& e) {
-    spdlog::error("{}: shutdown failed: {}", name_, e.what());
+  if (State() == LifecycleState::kActive) {
+    try {
+      Deactivate();
+    } catch (const std::exception& e) {
+      spdlog::error("{}: deactivating on shutdown failed: {}; cleaning up anyway", name_, e.what());
+      state_ = LifecycleState::kInactive;
+    }
+  }
+  if (State() == LifecycleState::kInactive) {
+    try {
+      Cleanup();
+    } catch (const std::exception& e) {
+      spdlog::error("{}: cleaning up on shutdown failed: {}", name_, e.what());
+    }
+    state_ = LifecycleState::kUnconfigured;  // nothing more can be done for it
   }
 }
 

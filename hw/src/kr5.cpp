@@ -50,6 +50,7 @@ Eigen::Matrix3d R_Base3(double q1, double q2, double q3) {
 }
 
 constexpr double kSingularEps = 1e-9;
+constexpr double kElbowEps = 1e-6;  // rad
 
 // Time-like distance between configurations: the slowest axis dominates a synchronous PTP
 // motion, the sum breaks ties.
@@ -141,8 +142,9 @@ std::vector<IkSolution> Kr5Kinematics::InverseFlangeAllBranches(
     cos_elbow = std::clamp(cos_elbow, -1.0, 1.0);
     const double elbow = std::acos(cos_elbow);
     for (const bool elbow_down : {false, true}) {
-      // Stretched or folded arm: both elbow solutions are the same configuration.
-      if (elbow_down && elbow < kSingularEps) continue;
+      // Stretched or folded arm: both elbow solutions are the same configuration (acos near 1
+      // resolves the angle only to ~1e-8 rad, hence the wider threshold).
+      if (elbow_down && (elbow < kElbowEps || elbow > kPi - kElbowEps)) continue;
       const double theta = elbow_down ? -elbow : elbow;  // q3 + forearm angle
       const double q3 = theta - kForearmAngle;
       const double q2 = std::atan2(v, u) -

@@ -48,6 +48,8 @@ std::string_view ToString(CommandStatus status) {
       return "timeout";
     case CommandStatus::kDisconnected:
       return "disconnected";
+    case CommandStatus::kStopped:
+      return "stopped";
   }
   return "?";
 }

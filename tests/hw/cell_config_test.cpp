@@ -155,7 +155,7 @@ colour: blue
       "test.yaml:4: robot.backend: must be one of twin, kuka, got 'fanuc'",
       "test.yaml:6: robot.camera_home.abc_deg: expected a list of 3 numbers, got a list of 2",
       "test.yaml:8: robot.speeds.lin_mm_s: must be in (0, 2000], got -5",
-      "test.yaml:10: robot.kuka.port: must be in [1, 65535], got 70000",
+      "test.yaml:10: robot.kuka.port: must be in [0, 65535], got 70000",
       "test.yaml:11: robot.kuka.controller_address: expected an IPv4 address like 192.168.1.10, "
       "got '192.168.1'",
       "test.yaml:14: camera.intrinsics.fx_px: must be in (0, 1000000], got 0",

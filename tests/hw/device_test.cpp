@@ -89,6 +89,18 @@ TEST(Device, DestructionShutsDown) {
   EXPECT_EQ(calls, (std::vector<std::string>{"configure", "activate", "deactivate"}));
 }
 
+TEST(Device, ShutdownCleansUpEvenWhenDeactivationFails) {
+  std::vector<std::string> calls;
+  {
+    RecordingDevice d;
+    d.log = &calls;
+    d.Configure();
+    d.Activate();
+    d.fail_on = "deactivate";
+  }
+  EXPECT_EQ(calls, (std::vector<std::string>{"configure", "activate", "cleanup"}));
+}
+
 TEST(RobotCommands, HandshakeCodes) {
   EXPECT_EQ(CodeOf(HomeCommand{}), kuka::Command::kHome);
   EXPECT_EQ(CodeOf(ScanCommand{}), kuka::Command::kScan);

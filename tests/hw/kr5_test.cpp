@@ -1,9 +1,13 @@
+#include <algorithm>
+#include <cmath>
 #include <cstdio>
+#include <limits>
 #include <random>
 #include <set>
 
 #include <gtest/gtest.h>
 
+#include <binpick/hw/errors.hpp>
 #include <binpick/hw/kr5.hpp>
 
 namespace binpick::hw {
@@ -116,6 +120,17 @@ TEST(Kr5Inverse, FindsAllEightBranchesWhereTheyExist) {
     EXPECT_LT(RotationAngleBetween(back.linear(), X.linear()), kRoundTripAngle) << s.branch.Name();
   }
   EXPECT_EQ(branches.size(), 8u);
+  // Eight different configurations, not one found eight times.
+  for (std::size_t i = 0; i < all.size(); ++i) {
+    for (std::size_t j = i + 1; j < all.size(); ++j) {
+      EXPECT_GT((all[i].q - all[j].q).cwiseAbs().maxCoeff(), 1e-3)
+          << all[i].branch.Name() << " vs " << all[j].branch.Name();
+    }
+  }
+  // And the one we started from is among them.
+  EXPECT_TRUE(std::any_of(all.begin(), all.end(), [&](const IkSolution& s) {
+    return (s.q - q).cwiseAbs().maxCoeff() < 1e-9;
+  }));
 
   // Across random poses, every branch the analytic solution gives either lies within the limits
   // (and Inverse() returns it) or violates one; on many poses all eight are within limits.
@@ -176,6 +191,63 @@ TEST(Kr5Inverse, WristSingularityKeepsA4FromTheReference) {
   const Pose back = kr5.ForwardFlange(q);
   EXPECT_LT((back.translation() - X.translation()).norm(), 1e-9);
   EXPECT_LT(RotationAngleBetween(back.linear(), X.linear()), 1e-9);
+}
+
+TEST(Kr5Inverse, NearTheWristSingularity) {
+  // A5 just off zero: the wrist solution is ill-conditioned but must still reproduce the pose.
+  const Kr5Kinematics kr5(FromKuka({0, 0, 180, 90, 0, 0}));
+  for (const double a5 : {1e-3, 1e-5, 1e-7, 1e-9, 1e-11, 0.0, -1e-8}) {
+    const Joints q = (Joints() << 0.3, -1.4, 1.7, 0.4, a5, -0.2).finished();
+    const Pose X = kr5.Forward(q);
+    const IkResult ik = kr5.Inverse(X, q);
+    ASSERT_TRUE(ik.Reachable()) << a5;
+    for (const IkSolution& s : ik.solutions) {
+      const Pose back = kr5.Forward(s.q);
+      EXPECT_LT((back.translation() - X.translation()).norm(), 1e-6) << a5;
+      EXPECT_LT(RotationAngleBetween(back.linear(), X.linear()), 1e-6) << a5;
+    }
+  }
+}
+
+TEST(Kr5Inverse, ShoulderSingularityKeepsA1FromTheReference) {
+  // The wrist centre on the A1 axis: flange straight above it, pointing up.
+  const Kr5Kinematics kr5;
+  const Pose X = MakePose({0.0, 0.0, 1.2 + Kr5Kinematics::kC4}, Eigen::Matrix3d::Identity());
+  const Joints near = JointsFromDegrees({40, -100, 60, 0, 30, 0});
+  const IkResult ik = kr5.Inverse(X, near);
+  ASSERT_TRUE(ik.Reachable()) << ik.reason;
+  for (const IkSolution& s : ik.solutions) {
+    const Pose back = kr5.ForwardFlange(s.q);
+    EXPECT_LT((back.translation() - X.translation()).norm(), 1e-9) << s.branch.Name();
+    EXPECT_LT(RotationAngleBetween(back.linear(), X.linear()), 1e-9) << s.branch.Name();
+  }
+  const double a1 = ik.solutions[*ik.nearest].q[0];
+  EXPECT_NEAR(std::abs(WrapAngle(a1 - near[0])), 0.0, 1e-9);
+}
+
+TEST(Kr5Inverse, StretchedArmHasNoDuplicateElbows) {
+  // A3 with the forearm in line with the upper arm: elbow up and down coincide.
+  const Kr5Kinematics kr5;
+  const double a3 = -std::atan2(Kr5Kinematics::kA2, Kr5Kinematics::kC3);  // ~ +10.95 deg
+  const Joints q = (Joints() << 0.2, -0.9, a3, 0.3, 0.8, 0.1).finished();
+  const std::vector<IkSolution> all = kr5.InverseFlangeAllBranches(kr5.ForwardFlange(q), q);
+  for (std::size_t i = 0; i < all.size(); ++i) {
+    for (std::size_t j = i + 1; j < all.size(); ++j) {
+      EXPECT_GT((all[i].q - all[j].q).cwiseAbs().maxCoeff(), 1e-6)
+          << all[i].branch.Name() << " vs " << all[j].branch.Name();
+    }
+  }
+}
+
+TEST(Kr5Inverse, NonFiniteInputsAreRefused) {
+  const Kr5Kinematics kr5;
+  const Pose good = kr5.ForwardFlange(JointsFromDegrees({0, -90, 90, 0, 90, 0}));
+  Joints bad_near = Joints::Zero();
+  bad_near[3] = std::nan("");
+  EXPECT_THROW(kr5.Inverse(good, bad_near), Error);
+  Pose bad = good;
+  bad.translation().x() = std::numeric_limits<double>::infinity();
+  EXPECT_THROW(kr5.Inverse(bad), Error);
 }
 
 TEST(Kr5Inverse, NearestPrefersTheQuickestMove) {

@@ -1,3 +1,4 @@
+#include <cmath>
 #include <random>
 
 #include <gtest/gtest.h>
@@ -50,7 +51,9 @@ TEST(KukaAngles, RoundTripAtTheSingularity) {
   // B = +-90 deg exactly, and within a hair of it, with arbitrary A and C.
   std::mt19937_64 rng(3);
   std::uniform_real_distribution<double> angle(-180, 180);
-  for (const double b : {90.0, -90.0, 90.0 - 1e-9, -90.0 + 1e-9, 89.9999, -89.9999}) {
+  // Including the band just off the singularity where A and C come from tiny matrix entries.
+  for (const double b : {90.0, -90.0, 90.0 - 1e-12, 90.0 - 1e-9, -90.0 + 1e-9, 90.0 - 1e-7,
+                         -90.0 + 1e-7, 89.99999, -89.99999, 89.9999, -89.9999, 89.9}) {
     for (int i = 0; i < 500; ++i) {
       const KukaPose in{1, 2, 3, angle(rng), b, angle(rng)};
       const Pose X = FromKuka(in);
@@ -64,6 +67,14 @@ TEST(KukaAngles, RoundTripAtTheSingularity) {
   const KukaPose k = ToKuka(FromKuka({0, 0, 0, 30, 90, 10}));
   EXPECT_DOUBLE_EQ(k.a_deg, 0.0);
   EXPECT_NEAR(k.c_deg, -20.0, 1e-9);  // Rz(30) Ry(90) Rx(10) = Ry(90) Rx(10 - 30)
+}
+
+TEST(KukaAngles, NonFinitePosesGiveNan) {
+  Pose X = FromKuka({1, 2, 3, 10, 20, 30});
+  X.linear()(0, 0) = std::nan("");
+  const KukaPose k = ToKuka(X);
+  EXPECT_TRUE(std::isnan(k.x_mm) && std::isnan(k.a_deg) && std::isnan(k.b_deg) &&
+              std::isnan(k.c_deg));
 }
 
 TEST(KukaAngles, UniqueAwayFromSingularity) {

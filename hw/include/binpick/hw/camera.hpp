@@ -38,8 +38,10 @@ class Camera : public Device {
  public:
   using Device::Device;
 
-  /// Triggers one exposure and waits for it. Requires kActive. Throws TimeoutError when no
-  /// complete frame arrives within the timeout, DeviceError when the camera fails.
+  /// Triggers one exposure (software trigger) or, with the line trigger configured, waits for the
+  /// next externally triggered one, and returns the frame. Requires kActive. Throws TimeoutError
+  /// when no complete frame arrives within the timeout (cell clock), DeviceError when the camera
+  /// fails.
   virtual Image Grab(std::chrono::milliseconds timeout) = 0;
 
   /// Exposure time and analogue gain; take effect from the next Grab(). Requires kInactive or

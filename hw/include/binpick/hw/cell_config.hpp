@@ -27,8 +27,8 @@ enum class TriggerMode { kSoftware, kLine };
 
 /// The PC side of the RSI Ethernet link (PROTOCOL.md).
 struct KukaLinkConfig {
-  std::string listen_address = "0.0.0.0";            // IPv4 address the PC's server binds
-  int port = 49152;                                  // TCP port the controller connects to
+  std::string listen_address = "0.0.0.0";  // IPv4 address the PC's server binds
+  int port = 49152;  // TCP port the controller connects to; 0 = any free one (tests)
   std::string controller_address = "127.0.0.1";      // the only peer accepted
   std::chrono::milliseconds cycle{12};               // RSI interpolation cycle
   int max_late_packets = 10;                         // eERXmaxLatePackages on the controller

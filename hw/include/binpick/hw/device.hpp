@@ -12,12 +12,16 @@
 // - Cleanup: close connections, free resources; Configure may follow again.
 // A transition that throws leaves the state unchanged. Calling an operation in a state that does
 // not allow it throws LifecycleError naming the device, the operation and the state.
-// Destroying an active device deactivates and cleans it up (errors are logged, not thrown).
+// Implementations call ShutdownNoThrow() from their destructor: it deactivates and cleans up
+// from whatever state the device is in, logging (not throwing) errors, and cleans up even when
+// deactivation failed, so that sockets and streams are not leaked.
 //
 // Threading: lifecycle transitions are called from one thread (the composition root or the cell
-// controller); implementations document which of their other calls are thread-safe.
+// controller); State() may be read from any thread. Implementations document which of their
+// other calls are thread-safe.
 #pragma once
 
+#include <atomic>
 #include <string>
 #include <string_view>
 
@@ -30,7 +34,8 @@ std::string_view ToString(LifecycleState state);
 class Device {
  public:
   explicit Device(std::string name) : name_(std::move(name)) {}
-  virtual ~Device() = default;
+  /// Logs an error when the implementation did not shut the device down (see ShutdownNoThrow).
+  virtual ~Device();
   Device(const Device&) = delete;
   Device& operator=(const Device&) = delete;
 
@@ -39,8 +44,8 @@ class Device {
   void Deactivate();
   void Cleanup();
 
-  LifecycleState State() const { return state_; }
-  bool IsActive() const { return state_ == LifecycleState::kActive; }
+  LifecycleState State() const { return state_.load(); }
+  bool IsActive() const { return State() == LifecycleState::kActive; }
   /// The device's name in the cell configuration ("robot", "camera", "scanner").
   const std::string& Name() const { return name_; }
 
@@ -53,8 +58,8 @@ class Device {
   /// Throws LifecycleError unless the device is active; `operation` names the call.
   void RequireActive(std::string_view operation) const;
   /// Implementations call this from their destructor: it deactivates and cleans up whatever
-  /// state the device is in, logging (not throwing) errors. It cannot live in ~Device because
-  /// the derived part is gone by then.
+  /// state the device is in, logging (not throwing) errors; when deactivation fails it still
+  /// cleans up. It cannot live in ~Device because the derived part is gone by then.
   void ShutdownNoThrow() noexcept;
 
  private:
@@ -62,7 +67,7 @@ class Device {
                   void (Device::*step)());
 
   std::string name_;
-  LifecycleState state_ = LifecycleState::kUnconfigured;
+  std::atomic<LifecycleState> state_{LifecycleState::kUnconfigured};
 };
 
 }  // namespace binpick::hw

@@ -54,8 +54,9 @@ class ProfileScanner : public Device {
   /// Starts streaming at the configured profile rate. Requires kActive.
   virtual void StartAcquisition() = 0;
 
-  /// Takes up to max_profiles buffered profiles, in counter order, waiting up to `timeout` for
-  /// the first. Returns an empty vector on timeout. Throws DeviceError when the device is lost.
+  /// Takes up to max_profiles buffered profiles, in counter order, waiting up to `timeout`
+  /// (cell clock) for the first. Returns an empty vector on timeout. Throws DeviceError when the
+  /// device is lost.
   virtual std::vector<Profile> Read(std::size_t max_profiles,
                                     std::chrono::milliseconds timeout) = 0;
 

@@ -68,6 +68,7 @@ enum class CommandStatus {
   kFault,         // the robot reported a fault or an unexpected status, and holds still
   kTimeout,       // no "done" within the timeout; the robot was told to stop
   kDisconnected,  // the link to the controller was lost
+  kStopped,       // Stop() was called; the robot holds still
 };
 
 std::string_view ToString(CommandStatus status);
@@ -76,15 +77,29 @@ struct CommandResult {
   CommandStatus status = CommandStatus::kDone;
   std::string detail;  // why, when not done
   RobotState state;    // the state when the command ended
+  // Cell-clock stamps of the handshake: when the robot acknowledged the command (status c) and
+  // when it reported it done (c + 1); zero if it never did. For a ScanCommand the robot
+  // acknowledges at the start pose, so [acknowledged, done] is the linear sweep: the profiles
+  // to assemble are those stamped inside it.
+  Timestamp acknowledged{};
+  Timestamp done{};
   bool Ok() const { return status == CommandStatus::kDone; }
 };
 
 /// A robot arm with suction gripper, commanded through the handshake of PROTOCOL.md.
 ///
 /// Threading: Execute() blocks the calling thread (the cell controller) until the command ends;
-/// LatestState() and PosesBetween() are thread-safe and may be called meanwhile (the scanner
-/// thread tags profiles while a ScanCommand runs). Poses are published on the cell clock
-/// every control cycle and kept for a bounded time (the configured pose history).
+/// Stop(), LatestState() and PosesBetween() are thread-safe and may be called meanwhile (the
+/// scanner thread tags profiles while a ScanCommand runs; a supervisor stops a move). Poses are
+/// published on the cell clock every control cycle and kept for a bounded time (the configured
+/// pose history).
+///
+/// Time: timeouts run on the cell clock (hw::Clock) - host time on the cell, simulated time in
+/// the twin, so that a twin running faster than real time behaves the same.
+///
+/// Arm configuration: targets are Cartesian, as the handshake sends them; the controller picks
+/// the axis configuration (KUKA's Status/Turn), and the checks before sending use the inverse
+/// solution nearest the current axes, the one a PTP from there takes.
 class Robot : public Device {
  public:
   using Device::Device;
@@ -93,6 +108,10 @@ class Robot : public Device {
   /// the joint limits before anything moves (CommandStatus::kRefused). Requires kActive.
   /// Failures of the command are results, not exceptions; LifecycleError if not active.
   virtual CommandResult Execute(const RobotCommand& command, std::chrono::milliseconds timeout) = 0;
+
+  /// Ends a running Execute() as soon as the robot holds still (it returns kStopped); does
+  /// nothing when no command runs. Thread-safe, never blocks.
+  virtual void Stop() = 0;
 
   /// The newest state the robot reported. Requires kInactive or kActive.
   virtual RobotState LatestState() const = 0;
