@@ -282,7 +282,12 @@ class Section {
     std::map<std::string, int> seen;
     for (auto it = node_.begin(); it != node_.end(); ++it) {
       const YAML::Node key_node = it->first;
-      const std::string key = key_node.IsScalar() ? key_node.Scalar() : "?";
+      if (!key_node.IsScalar() || key_node.Scalar().empty()) {
+        problems_->Add(LineOf(key_node), path_,
+                       "a key must be a plain name, got " + Describe(key_node) + " as a key");
+        continue;
+      }
+      const std::string key = key_node.Scalar();
       const auto [where, inserted] = seen.emplace(key, LineOf(key_node));
       if (!inserted) {
         problems_->Add(LineOf(key_node), Path(key),

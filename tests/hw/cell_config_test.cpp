@@ -365,6 +365,14 @@ TEST(CellConfig, OneDocumentAndNoMergeKeys) {
                 "test.yaml:15: pellet.<<: YAML merge keys are not supported: write the keys out"});
 }
 
+TEST(CellConfig, KeysThatAreNotNames) {
+  std::string text = kMinimal;
+  text += "pellet:\n  [1, 2]: 3\n";
+  EXPECT_EQ(ProblemsOf(text),
+            std::vector<std::string>{
+                "test.yaml:15: pellet: a key must be a plain name, got a list of 2 as a key"});
+}
+
 TEST(CellConfig, TaggedStringIsText) {
   std::string text = kMinimal;
   text += "pellet:\n  length_mm: !!str 14\n";
