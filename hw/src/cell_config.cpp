@@ -143,6 +143,7 @@ class Section {
       : problems_(&problems), node_(std::move(node)), path_(std::move(path)), line_(line) {
     if (node_ && node_.IsDefined() && !node_.IsNull() && !node_.IsMap()) {
       problems_->Add(LineOf(node_), path_, "expected a map of keys, got " + Describe(node_));
+      problems_->MarkBad(path_);
       valid_ = false;
     }
     if (!node_ || !node_.IsDefined() || node_.IsNull()) valid_ = false;
