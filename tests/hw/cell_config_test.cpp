@@ -1,4 +1,7 @@
+#include <cctype>
 #include <fstream>
+#include <random>
+#include <typeinfo>
 
 #include <gtest/gtest.h>
 
@@ -378,6 +381,51 @@ TEST(CellConfig, TaggedStringIsText) {
   text += "pellet:\n  length_mm: !!str 14\n";
   EXPECT_EQ(ProblemsOf(text), std::vector<std::string>{
                                   "test.yaml:15: pellet.length_mm: expected a number, got '14'"});
+}
+
+TEST(CellConfig, DamagedFilesGiveConfigErrorsOnly) {
+  // Whatever happens to the file (lines lost, characters changed, truncated), loading ends in a
+  // valid configuration or a ConfigError with at least one "file:line:" message - never another
+  // exception, a crash or a hang.
+  const std::string original = ReadFile(kDefaultConfig);
+  ASSERT_FALSE(original.empty());
+  std::mt19937_64 rng(17);
+  const std::string alphabet = " :-[]{},#\"'\n0123456789.abcxyz_!&*|>%@`";
+  int errors = 0;
+  for (int trial = 0; trial < 3000; ++trial) {
+    std::string text = original;
+    const int edits = 1 + static_cast<int>(rng() % 4);
+    for (int e = 0; e < edits && !text.empty(); ++e) {
+      const std::size_t at = rng() % text.size();
+      switch (rng() % 4) {
+        case 0:
+          text[at] = alphabet[rng() % alphabet.size()];
+          break;
+        case 1:
+          text.erase(at, 1 + rng() % 40);
+          break;
+        case 2:
+          text.insert(at, 1, alphabet[rng() % alphabet.size()]);
+          break;
+        default:
+          text.resize(at);
+          break;
+      }
+    }
+    try {
+      ParseCellConfig(text, "damaged.yaml");
+    } catch (const ConfigError& e) {
+      ++errors;
+      ASSERT_FALSE(e.Problems().empty());
+      for (const std::string& problem : e.Problems()) {
+        ASSERT_EQ(problem.rfind("damaged.yaml:", 0), 0u) << problem;
+        ASSERT_TRUE(std::isdigit(static_cast<unsigned char>(problem[13]))) << problem;  // a line
+      }
+    } catch (const std::exception& e) {
+      FAIL() << "trial " << trial << ": " << typeid(e).name() << ": " << e.what() << "\n" << text;
+    }
+  }
+  EXPECT_GT(errors, 1000);  // most damage is noticed
 }
 
 }  // namespace
