@@ -119,16 +119,16 @@ int Inverse(CliContext& ctx, const RobotOptions& o) {
   }
   ctx.out << "target " << tooling.tcp_name
           << " (mm, deg): " << hw::FormatKuka(hw::ToKuka(X_BaseTcp)) << "\n";
+  // Every reason the robot would refuse the pose, not just the first.
+  const hw::IkResult ik = kinematics.Inverse(X_BaseTcp, near);
+  std::vector<std::string> reasons;
+  if (!ik.Reachable()) reasons.push_back(ik.reason);
   if (tooling.envelope) {
     const std::string violation = tooling.envelope->Violation(X_BaseTcp.translation());
-    if (!violation.empty()) {
-      ctx.out << "unreachable: outside the safety envelope: " << violation << "\n";
-      return kExitUnreachable;
-    }
+    if (!violation.empty()) reasons.push_back("outside the safety envelope: " + violation);
   }
-  const hw::IkResult ik = kinematics.Inverse(X_BaseTcp, near);
-  if (!ik.Reachable()) {
-    ctx.out << "unreachable: " << ik.reason << "\n";
+  if (!reasons.empty()) {
+    for (const std::string& reason : reasons) ctx.out << "unreachable: " << reason << "\n";
     return kExitUnreachable;
   }
   ctx.out << ik.solutions.size() << " solution" << (ik.solutions.size() == 1 ? "" : "s")
