@@ -17,6 +17,7 @@ std::function<void()> Guarded(CliContext& ctx, std::function<int()> body) {
       ctx.exit_code = body();
     } catch (const ConfigError& e) {
       for (const std::string& problem : e.Problems()) ctx.err << problem << "\n";
+      if (e.Problems().size() > 1) ctx.err << e.Problems().size() << " problems\n";
       ctx.exit_code = kExitBadConfig;
     } catch (const std::exception& e) {
       ctx.err << "binpick: " << e.what() << "\n";

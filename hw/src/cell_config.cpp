@@ -1,5 +1,6 @@
 #include <algorithm>
 #include <cerrno>
+#include <climits>
 #include <cmath>
 #include <cstdio>
 #include <cstring>
@@ -96,7 +97,7 @@ class Problems {
   void Add(int line, const std::string& key, const std::string& what) {
     std::string text = file_ + ":" + (line > 0 ? std::to_string(line) : "?") + ": ";
     if (!key.empty()) text += key + ": ";
-    list_.push_back(text + what);
+    list_.push_back({line, text + what});
   }
   // A problem found by relating values: reported at the first of `keys` that the file gives.
   void AddAtFirstGiven(std::initializer_list<const char*> keys, const std::string& what) {
@@ -125,13 +126,23 @@ class Problems {
   }
 
   const std::string& File() const { return file_; }
-  std::vector<std::string>& List() { return list_; }
+  bool Empty() const { return list_.empty(); }
+  // The problems in file order (those without a line last), for a person to work down.
+  std::vector<std::string> Sorted() const {
+    std::vector<std::pair<int, std::string>> sorted = list_;
+    std::stable_sort(sorted.begin(), sorted.end(), [](const auto& a, const auto& b) {
+      return (a.first > 0 ? a.first : INT_MAX) < (b.first > 0 ? b.first : INT_MAX);
+    });
+    std::vector<std::string> out;
+    for (auto& entry : sorted) out.push_back(std::move(entry.second));
+    return out;
+  }
 
  private:
   std::string file_;
   std::map<std::string, int> lines_;
   std::set<std::string> bad_;
-  std::vector<std::string> list_;
+  std::vector<std::pair<int, std::string>> list_;  // line (0 = none), message
 };
 
 /// One map of the YAML document. Getters read a key if present, convert and check it, store it
@@ -644,18 +655,18 @@ CellConfig Parse(const std::string& text, const std::string& name) {
     }
   } catch (const YAML::ParserException& e) {
     problems.Add(e.mark.line + 1, "", "YAML syntax error: " + e.msg);
-    throw ConfigError(problems.List());
+    throw ConfigError(problems.Sorted());
   }
   if (!root || root.IsNull()) {
     problems.Add(1, "",
                  "the file is empty; a cell configuration needs at least robot, "
                  "calibration and safety");
-    throw ConfigError(problems.List());
+    throw ConfigError(problems.Sorted());
   }
 
   CellConfig cfg;
   Section top(problems, root, "", 1);
-  if (!top.Present()) throw ConfigError(problems.List());
+  if (!top.Present()) throw ConfigError(problems.Sorted());
   Section cell = top.Map("cell");
   cell.String("name", cfg.name);
   cell.Finish();
@@ -666,7 +677,7 @@ CellConfig Parse(const std::string& text, const std::string& name) {
   ReadGeometry(top, cfg);
   top.Finish();
   CrossCheck(cfg, problems);
-  if (!problems.List().empty()) throw ConfigError(problems.List());
+  if (!problems.Empty()) throw ConfigError(problems.Sorted());
   return cfg;
 }
 

@@ -155,25 +155,26 @@ safety:
 colour: blue
 )";
   const std::vector<std::string> expected = {
+      // In file order, one message per mistake.
       "test.yaml:4: robot.backend: must be one of twin, kuka, got 'fanuc'",
+      "test.yaml:5: robot.home_deg: A3 = 170 deg is outside its limits [-15, 158]",
       "test.yaml:6: robot.camera_home.abc_deg: expected a list of 3 numbers, got a list of 2",
       "test.yaml:8: robot.speeds.lin_mm_s: must be in (0, 2000], got -5",
       "test.yaml:10: robot.kuka.port: must be in [0, 65535], got 70000",
       "test.yaml:11: robot.kuka.controller_address: expected an IPv4 address like 192.168.1.10, "
       "got '192.168.1'",
       "test.yaml:14: camera.intrinsics.fx_px: must be in (0, 1000000], got 0",
-      "test.yaml:23: calibration.X_FlangeScanner: given twice (first at line 22)",
-      "test.yaml:32: colour: unknown key (known here: boat, calibration, camera, cell, gripper, "
-      "pellet, robot, safety, scanner, tube)",
       "test.yaml:15: camera.intrinsics.cx_px: principal point cx = 2000 px must lie inside the "
       "image width [0, 1280]",
       "test.yaml:17: scanner.model: unknown model 'scanCONTROL9999' (known: scanCONTROL2900-50, "
       "scanCONTROL2900-100)",
       "test.yaml:18: scanner.exposure_us: 50000 us does not fit in one profile period of 10000 us "
       "at 100 Hz",
+      "test.yaml:23: calibration.X_FlangeScanner: given twice (first at line 22)",
       "test.yaml:28: tube.inner_diameter_mm: the tube's inner diameter of 11 mm leaves no "
       "clearance for a pellet of diameter 12 mm",
-      "test.yaml:5: robot.home_deg: A3 = 170 deg is outside its limits [-15, 158]",
+      "test.yaml:32: colour: unknown key (known here: boat, calibration, camera, cell, gripper, "
+      "pellet, robot, safety, scanner, tube)",
   };
   EXPECT_EQ(ProblemsOf(text), expected);
 }
@@ -220,11 +221,11 @@ TEST(CellConfig, ValuesThatAreNotValues) {
   text += "robot_extra: 1\n";
   text += "scanner:\n  points_per_profile: 640.5\n";
   const std::vector<std::string> expected = {
-      "test.yaml:16: camera.exposure_us: expected a number, got '.nan'",
       "test.yaml:15: camera.gain_db: has no value",
-      "test.yaml:19: scanner.points_per_profile: expected a whole number, got '640.5'",
+      "test.yaml:16: camera.exposure_us: expected a number, got '.nan'",
       "test.yaml:17: robot_extra: unknown key (known here: boat, calibration, camera, cell, "
       "gripper, pellet, robot, safety, scanner, tube)",
+      "test.yaml:19: scanner.points_per_profile: expected a whole number, got '640.5'",
   };
   EXPECT_EQ(ProblemsOf(text), expected);
 }
@@ -349,8 +350,8 @@ TEST(CellConfig, DurationsFinerThanTheirResolution) {
   text.insert(text.find(section) + section.size(),
               "  kuka:\n    command_timeout_s: 0.0001\n    cycle_ms: 12.4\n");
   const std::vector<std::string> expected = {
-      "test.yaml:4: robot.kuka.cycle_ms: must be a multiple of 1, got 12.4",
       "test.yaml:3: robot.kuka.command_timeout_s: must be a multiple of 0.001, got 0.0001",
+      "test.yaml:4: robot.kuka.cycle_ms: must be a multiple of 1, got 12.4",
   };
   EXPECT_EQ(ProblemsOf(text), expected);
 }
