@@ -18,9 +18,11 @@ gtest_discover_tests(binpick_unit_tests DISCOVERY_TIMEOUT 60 PROPERTIES LABELS u
 if(BINPICK_WITH_TWIN)
   add_executable(binpick_twin_tests
     twin/arm_model_test.cpp
+    twin/cell_world_test.cpp
   )
   target_link_libraries(binpick_twin_tests PRIVATE binpick::twin binpick_flags GTest::gtest
                                                    GTest::gtest_main)
+  target_compile_definitions(binpick_twin_tests PRIVATE BINPICK_SCENES_DIR="${BINPICK_SCENES_DIR}")
   gtest_discover_tests(binpick_twin_tests DISCOVERY_TIMEOUT 60 PROPERTIES LABELS twin)
 endif()
 
@@ -53,3 +55,8 @@ add_executable(binpick_bench
   bench/kinematics_bench.cpp
 )
 target_link_libraries(binpick_bench PRIVATE binpick::hw binpick_flags benchmark::benchmark)
+if(BINPICK_WITH_TWIN)
+  target_sources(binpick_bench PRIVATE bench/twin_bench.cpp)
+  target_link_libraries(binpick_bench PRIVATE binpick::twin)
+  target_compile_definitions(binpick_bench PRIVATE BINPICK_SCENES_DIR="${BINPICK_SCENES_DIR}")
+endif()

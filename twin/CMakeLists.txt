@@ -1,7 +1,10 @@
 # binpick::twin — the MuJoCo digital twin. So far: the KR 5 arc's MuJoCo model, checked against
-# binpick::hw's kinematics. The cell world, sensors and virtual controller build on it.
+# binpick::hw's kinematics, and the cell world with seeded pellet piles. The arm in the world, the
+# sensors and the virtual controller build on it.
 add_library(binpick_twin
   src/arm_model.cpp
+  src/cell_world.cpp
+  src/mujoco_util.cpp
 )
 add_library(binpick::twin ALIAS binpick_twin)
 target_include_directories(binpick_twin PUBLIC $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>)

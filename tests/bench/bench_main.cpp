@@ -35,13 +35,19 @@ class MedianReporter : public benchmark::ConsoleReporter {
 
   void PrintSummary() const {
     std::printf("\nmedians (real time per iteration):\n");
-    for (const auto& [name, ns] : medians_ns_) std::printf("  %-40s %12.1f ns\n", name.c_str(), ns);
+    for (const auto& [name, ns] : medians_ns_) {
+      if (ns >= 1e6) {
+        std::printf("  %-44s %12.1f ms\n", name.c_str(), ns * 1e-6);
+      } else {
+        std::printf("  %-44s %12.1f ns\n", name.c_str(), ns);
+      }
+    }
     std::printf("ratios of medians (same process):\n");
     for (const auto& [name, baseline] : Baselines()) {
       const auto a = medians_ns_.find(name);
       const auto b = medians_ns_.find(baseline);
       if (a == medians_ns_.end() || b == medians_ns_.end()) continue;
-      std::printf("  %-40s %8.2f x %s\n", name.c_str(), a->second / b->second, baseline.c_str());
+      std::printf("  %-44s %8.2f x %s\n", name.c_str(), a->second / b->second, baseline.c_str());
     }
   }
 

@@ -5,6 +5,8 @@
 #include <binpick/hw/errors.hpp>
 #include <binpick/twin/arm_model.hpp>
 
+#include "mujoco_util.hpp"
+
 #ifndef BINPICK_SCENES_DIR
 #define BINPICK_SCENES_DIR "scenes"
 #endif
@@ -12,13 +14,6 @@
 namespace binpick::twin {
 
 namespace {
-
-struct ModelDeleter {
-  void operator()(mjModel* m) const { mj_deleteModel(m); }
-};
-struct DataDeleter {
-  void operator()(mjData* d) const { mj_deleteData(d); }
-};
 
 hw::Pose PoseFrom(const mjtNum* pos, const mjtNum* mat) {
   Eigen::Matrix3d R;
@@ -29,8 +24,8 @@ hw::Pose PoseFrom(const mjtNum* pos, const mjtNum* mat) {
 }  // namespace
 
 struct ArmModel::Impl {
-  std::unique_ptr<mjModel, ModelDeleter> model;
-  std::unique_ptr<mjData, DataDeleter> data;
+  internal::ModelPtr model;
+  internal::DataPtr data;
   int base_body = -1;
   int flange_site = -1;
   std::array<int, hw::kNumJoints> qpos_address{};

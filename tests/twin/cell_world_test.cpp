@@ -1,0 +1,139 @@
+#include <cmath>
+
+#include <gtest/gtest.h>
+
+#include <binpick/hw/cell_config.hpp>
+#include <binpick/hw/errors.hpp>
+#include <binpick/twin/cell_world.hpp>
+
+namespace binpick::twin {
+namespace {
+
+const hw::CellConfig& Config() {
+  static const hw::CellConfig config =
+      hw::LoadCellConfig(std::string(BINPICK_SCENES_DIR) + "/cell.yaml");
+  return config;
+}
+
+// A pellet pose in the boat frame: centre at (x, y, z) mm, axis tilted by tilt_deg about y.
+hw::Pose InBoat(double x_mm, double y_mm, double z_mm, double tilt_deg = 0.0) {
+  return Config().boat.X_BaseBoat * hw::FromKuka({x_mm, y_mm, z_mm, 0.0, tilt_deg, 0.0});
+}
+
+double TiltDeg(const hw::Pose& X) {
+  return hw::RadToDeg(std::acos(std::min(1.0, std::abs(X.linear().col(2).z()))));
+}
+
+TEST(CellWorld, StandingPelletStaysStandingOnTheFloor) {
+  const double half_length_mm = Config().pellet.length_m / 2 * 1e3;
+  CellWorld world(Config(), {InBoat(0, 0, half_length_mm)});
+  const hw::Pose start = world.PelletPose(0);
+  world.Step(10.0);
+  const hw::Pose end = world.PelletPose(0);
+  EXPECT_LT(TiltDeg(end), 1.0);
+  EXPECT_LT((end.translation() - start.translation()).norm(), 0.5e-3);
+  EXPECT_LT(world.MaxPenetration(), 0.5e-3);
+  EXPECT_EQ(world.Truth()[0].pellet_class, PelletClass::kStanding);
+}
+
+TEST(CellWorld, StandingPelletStaysStandingOnAnother) {
+  // MuJoCo's single-point convex contact topples this one; multiccd keeps it up.
+  const double l_mm = Config().pellet.length_m * 1e3;
+  CellWorld world(Config(), {InBoat(0, 0, l_mm / 2), InBoat(0, 0, 1.5 * l_mm)});
+  world.Step(10.0);
+  const hw::Pose top = world.PelletPose(1);
+  EXPECT_LT(TiltDeg(top), 1.0);
+  const Eigen::Vector3d p_Boat = Config().boat.X_BaseBoat.inverse() * top.translation();
+  EXPECT_NEAR(p_Boat.z() * 1e3, 1.5 * l_mm, 0.5);  // still on top, not beside
+  EXPECT_NEAR(p_Boat.head<2>().norm() * 1e3, 0.0, 0.5);
+  EXPECT_LT(world.MaxPenetration(), 0.5e-3);
+}
+
+TEST(CellWorld, TheSameSeedGivesTheSamePile) {
+  PileOptions options;
+  options.pellets = 30;
+  options.layers = 2;
+  options.seed = 42;
+  const CellWorld a = CellWorld::DropPile(Config(), options);
+  const CellWorld b = CellWorld::DropPile(Config(), options);
+  ASSERT_EQ(a.PelletCount(), 30);
+  for (int i = 0; i < a.PelletCount(); ++i) {
+    EXPECT_LT((a.PelletPose(i).translation() - b.PelletPose(i).translation()).norm(), 1e-9) << i;
+    EXPECT_LT(hw::RotationAngleBetween(a.PelletPose(i).linear(), b.PelletPose(i).linear()), 1e-9);
+  }
+  options.seed = 43;
+  const CellWorld c = CellWorld::DropPile(Config(), options);
+  EXPECT_GT((a.PelletPose(0).translation() - c.PelletPose(0).translation()).norm(), 1e-3);
+}
+
+TEST(CellWorld, AHundredPelletPileSettlesInTheBoat) {
+  PileOptions options;
+  options.pellets = 100;
+  options.layers = 3;
+  options.seed = 1;
+  CellWorld world = CellWorld::DropPile(Config(), options);
+  EXPECT_LT(world.SettleTime(), 3.0);
+  EXPECT_LT(world.MaxPelletSpeed(), options.settle_speed_mps);
+  EXPECT_LT(world.MaxPenetration(), 0.5e-3);
+  const std::vector<PelletTruth> truth = world.Truth();
+  ASSERT_EQ(truth.size(), 100u);
+  int counts[3] = {0, 0, 0};
+  int half_visible = 0;
+  for (const PelletTruth& t : truth) {
+    EXPECT_TRUE(t.inside_boat) << "pellet " << t.id << " left the boat";
+    EXPECT_GE(t.visible_fraction, 0.0);
+    EXPECT_LE(t.visible_fraction, 1.0);
+    ++counts[static_cast<int>(t.pellet_class)];
+    half_visible += t.visible_fraction >= 0.5;
+  }
+  // A realistic pile: all three classes, some pellets buried.
+  EXPECT_GT(counts[static_cast<int>(PelletClass::kStanding)], 0);
+  EXPECT_GT(counts[static_cast<int>(PelletClass::kLying)], 0);
+  EXPECT_GT(counts[static_cast<int>(PelletClass::kSlanted)], 0);
+  EXPECT_LT(half_visible, 100);
+  // Settled means settled: another second changes nothing that matters.
+  const hw::Pose before = world.PelletPose(50);
+  world.Step(1.0);
+  EXPECT_LT((world.PelletPose(50).translation() - before.translation()).norm(), 1e-3);
+  for (const PelletTruth& t : world.Truth()) EXPECT_TRUE(t.inside_boat) << t.id;
+}
+
+TEST(CellWorld, VisibleFractionFromAbove) {
+  // Two lying pellets crossed: the lower one is partly covered, the upper one not at all; a
+  // third lies alone.
+  const double d_mm = Config().pellet.diameter_m * 1e3;
+  const hw::Pose lower = InBoat(0, 0, d_mm / 2, 90.0);  // axis along boat x
+  const hw::Pose upper =
+      Config().boat.X_BaseBoat * hw::FromKuka({0, 0, 1.5 * d_mm, 90.0, 90.0, 0.0});  // along y
+  const hw::Pose alone = InBoat(80, 40, d_mm / 2, 90.0);
+  const CellWorld world(Config(), {lower, upper, alone});
+  const std::vector<PelletTruth> truth = world.Truth();
+  EXPECT_NEAR(truth[1].visible_fraction, 1.0, 1e-9);
+  EXPECT_NEAR(truth[2].visible_fraction, 1.0, 1e-9);
+  // The upper pellet (12 mm wide) covers the middle 12 of the lower one's 14 mm.
+  EXPECT_GT(truth[0].visible_fraction, 0.05);
+  EXPECT_LT(truth[0].visible_fraction, 0.3);
+  EXPECT_EQ(truth[0].pellet_class, PelletClass::kLying);
+}
+
+TEST(CellWorld, Classification) {
+  EXPECT_EQ(ClassifyAxis({0, 0, 1}), PelletClass::kStanding);
+  EXPECT_EQ(ClassifyAxis({0, 0, -1}), PelletClass::kStanding);  // either way up
+  EXPECT_EQ(ClassifyAxis({1, 0, 0}), PelletClass::kLying);
+  EXPECT_EQ(ClassifyAxis({1, 0, 1}), PelletClass::kSlanted);
+  const double just_standing = std::tan(hw::DegToRad(14.0));
+  EXPECT_EQ(ClassifyAxis({just_standing, 0, 1}), PelletClass::kStanding);
+  EXPECT_EQ(ClassifyAxis({std::tan(hw::DegToRad(16.0)), 0, 1}), PelletClass::kSlanted);
+}
+
+TEST(CellWorld, PileOptionsOutOfRange) {
+  PileOptions options;
+  options.layers = 4;
+  EXPECT_THROW(CellWorld::DropPile(Config(), options), Error);
+  options.layers = 1;
+  options.pellets = 0;
+  EXPECT_THROW(CellWorld::DropPile(Config(), options), Error);
+}
+
+}  // namespace
+}  // namespace binpick::twin
