@@ -43,6 +43,7 @@ find_package(spdlog REQUIRED)
 find_package(CLI11 REQUIRED)
 if(BINPICK_WITH_TWIN)
   find_package(mujoco 2.2 REQUIRED)
+  find_package(nlohmann_json 3 REQUIRED)
 endif()
 
 # The source tree's scenes/ folder: the default cell configuration and models are found there

@@ -12,5 +12,13 @@ target_link_libraries(binpick_control
   PUBLIC binpick::hw binpick::perception
   PRIVATE binpick_flags CLI11::CLI11 spdlog::spdlog)
 
+# The twin's commands (scene, and later clear on the twin) are compiled in when the twin is
+# built; a production build without it simply lacks them.
+if(BINPICK_WITH_TWIN)
+  target_sources(binpick_control PRIVATE src/cli_scene.cpp)
+  target_link_libraries(binpick_control PRIVATE binpick::twin nlohmann_json::nlohmann_json)
+  target_compile_definitions(binpick_control PRIVATE BINPICK_WITH_TWIN=1)
+endif()
+
 add_executable(binpick src/main.cpp)
 target_link_libraries(binpick PRIVATE binpick::control binpick_flags)

@@ -19,8 +19,10 @@ if(BINPICK_WITH_TWIN)
   add_executable(binpick_twin_tests
     twin/arm_model_test.cpp
     twin/cell_world_test.cpp
+    twin/scene_command_test.cpp
   )
-  target_link_libraries(binpick_twin_tests PRIVATE binpick::twin binpick_flags GTest::gtest
+  target_link_libraries(binpick_twin_tests PRIVATE binpick::twin binpick::control binpick_flags
+                                                   nlohmann_json::nlohmann_json GTest::gtest
                                                    GTest::gtest_main)
   target_compile_definitions(binpick_twin_tests PRIVATE BINPICK_SCENES_DIR="${BINPICK_SCENES_DIR}")
   gtest_discover_tests(binpick_twin_tests DISCOVERY_TIMEOUT 60 PROPERTIES LABELS twin)

@@ -8,7 +8,10 @@ add_library(binpick_twin
 )
 add_library(binpick::twin ALIAS binpick_twin)
 target_include_directories(binpick_twin PUBLIC $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>)
+find_path(LODEPNG_INCLUDE_DIR lodepng.h REQUIRED)
+find_library(LODEPNG_LIBRARY lodepng REQUIRED)
+target_include_directories(binpick_twin PRIVATE ${LODEPNG_INCLUDE_DIR})
 target_link_libraries(binpick_twin
   PUBLIC binpick::hw
-  PRIVATE binpick_flags mujoco::mujoco)
+  PRIVATE binpick_flags mujoco::mujoco ${LODEPNG_LIBRARY})
 target_compile_definitions(binpick_twin PRIVATE BINPICK_SCENES_DIR="${BINPICK_SCENES_DIR}")

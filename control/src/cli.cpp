@@ -44,6 +44,9 @@ int RunCli(const std::vector<std::string>& args, std::ostream& out, std::ostream
 
   internal::AddConfigCommands(app, ctx);
   internal::AddRobotCommands(app, ctx);
+#if BINPICK_WITH_TWIN
+  internal::AddSceneCommand(app, ctx);
+#endif
 
   // CLI11 takes the arguments in reverse order.
   std::vector<std::string> reversed(args.rbegin(), args.rend());

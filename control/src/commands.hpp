@@ -21,5 +21,7 @@ std::function<void()> Guarded(CliContext& ctx, std::function<int()> body);
 
 void AddConfigCommands(CLI::App& app, CliContext& ctx);
 void AddRobotCommands(CLI::App& app, CliContext& ctx);
+/// Commands that need the twin; only in builds with BINPICK_WITH_TWIN.
+void AddSceneCommand(CLI::App& app, CliContext& ctx);
 
 }  // namespace binpick::control::internal

@@ -6,6 +6,8 @@
 #include <random>
 #include <sstream>
 
+#include <lodepng.h>
+
 #include <binpick/hw/errors.hpp>
 #include <binpick/twin/cell_world.hpp>
 
@@ -225,10 +227,11 @@ CellWorld CellWorld::DropPile(const hw::CellConfig& config, const PileOptions& o
   const int check_every = std::max(1, static_cast<int>(std::lround(0.01 / physics.timestep_s)));
   for (int steps = 1; world.Time() < options.max_settle_time_s; ++steps) {
     mj_step(w.model.get(), w.data.get());
-    if (steps % check_every == 0 && world.Time() > 0.1 &&
-        world.MaxPelletSpeed() < options.settle_speed_mps) {
-      break;
-    }
+    if (steps % check_every != 0) continue;
+    const double fastest = world.MaxPelletSpeed();
+    if (options.progress && steps % (10 * check_every) == 0)
+      options.progress(world.Time(), fastest);
+    if (world.Time() > 0.1 && fastest < options.settle_speed_mps) break;
   }
   w.settle_time_s = world.Time();
   return world;
@@ -330,6 +333,69 @@ std::vector<PelletTruth> CellWorld::Truth() const {
     out.push_back(truth);
   }
   return out;
+}
+
+void CellWorld::WriteTopViewPng(const std::filesystem::path& file, double pixel_m) const {
+  const mjModel* m = impl_->model.get();
+  const mjData* d = impl_->data.get();
+  const hw::BoatConfig& boat = impl_->config.boat;
+  const double t = boat.wall_thickness_m;
+  const double half_x = boat.interior_length_m / 2 + t;
+  const double half_y = boat.interior_width_m / 2 + t;
+  const int width = static_cast<int>(std::ceil(2 * half_x / pixel_m));
+  const int height = static_cast<int>(std::ceil(2 * half_y / pixel_m));
+  const double top_z = boat.wall_height_m + 0.2;  // rays start this far above the boat floor
+  const double range_z = boat.wall_height_m + 0.02;
+  const Eigen::Vector3d down = boat.X_BaseBoat.linear() * Eigen::Vector3d(0, 0, -1);
+  const mjtNum vec[3] = {down.x(), down.y(), down.z()};
+  std::vector<int> pellet_of_body(static_cast<std::size_t>(m->nbody), -1);
+  for (int i = 0; i < PelletCount(); ++i) {
+    pellet_of_body[static_cast<std::size_t>(impl_->pellet_body[static_cast<std::size_t>(i)])] = i;
+  }
+  std::vector<PelletClass> classes;
+  for (int i = 0; i < PelletCount(); ++i)
+    classes.push_back(ClassifyAxis(PelletPose(i).linear().col(2)));
+
+  std::vector<unsigned char> rgb(static_cast<std::size_t>(width) * height * 3, 255);
+  for (int row = 0; row < height; ++row) {
+    for (int col = 0; col < width; ++col) {
+      // Image x to the right along boat +x, image rows downwards along boat -y: a plan view.
+      const Eigen::Vector3d p_Boat(-half_x + (col + 0.5) * pixel_m, half_y - (row + 0.5) * pixel_m,
+                                   top_z);
+      const Eigen::Vector3d p = boat.X_BaseBoat * p_Boat;
+      const mjtNum pnt[3] = {p.x(), p.y(), p.z()};
+      int geom = -1;
+      const double distance = mj_ray(m, d, pnt, vec, nullptr, 1, -1, &geom);
+      unsigned char* px = &rgb[(static_cast<std::size_t>(row) * width + col) * 3];
+      if (distance < 0 || geom < 0) continue;  // nothing: white
+      const double z = top_z - distance;       // height above the boat floor
+      const double shade = std::clamp(0.35 + 0.65 * z / range_z, 0.0, 1.0);
+      const int pellet = pellet_of_body[static_cast<std::size_t>(m->geom_bodyid[geom])];
+      Eigen::Vector3d colour(0.55, 0.57, 0.6);  // boat and table
+      if (pellet >= 0) {
+        switch (classes[static_cast<std::size_t>(pellet)]) {
+          case PelletClass::kStanding:
+            colour = {0.9, 0.15, 0.1};
+            break;
+          case PelletClass::kSlanted:
+            colour = {0.1, 0.75, 0.2};
+            break;
+          case PelletClass::kLying:
+            colour = {0.15, 0.35, 0.95};
+            break;
+        }
+      }
+      for (int k = 0; k < 3; ++k) {
+        px[k] = static_cast<unsigned char>(std::lround(255.0 * shade * colour[k]));
+      }
+    }
+  }
+  const unsigned error = lodepng_encode24_file(
+      file.c_str(), rgb.data(), static_cast<unsigned>(width), static_cast<unsigned>(height));
+  if (error != 0) {
+    throw Error("twin: cannot write the picture '" + file.string() +
+                "': " + lodepng_error_text(error));
+  }
 }
 
 const std::string& CellWorld::Mjcf() const { return impl_->mjcf; }

@@ -7,6 +7,8 @@
 #pragma once
 
 #include <cstdint>
+#include <filesystem>
+#include <functional>
 #include <memory>
 #include <string>
 #include <vector>
@@ -47,6 +49,9 @@ struct PileOptions {
   int layers = 2;                  // 1..3
   double settle_speed_mps = 1e-3;  // m/s: the pile has settled when every pellet is slower
   double max_settle_time_s = 5.0;  // s simulated before giving up (SettleTime() then says so)
+  /// Called about every 0.1 s of simulated time while the pile settles: (simulated time s,
+  /// fastest pellet m/s). For progress lines; may be empty.
+  std::function<void(double, double)> progress;
 };
 
 /// Physics settings of the twin's pellets (MuJoCo contact parameters).
@@ -91,6 +96,11 @@ class CellWorld {
   /// The deepest interpenetration among current contacts, m (0 when none).
   double MaxPenetration() const;
   std::vector<PelletTruth> Truth() const;
+
+  /// A picture of the boat seen straight from above (orthographic, pixel_m per pixel), shaded by
+  /// height; pellets coloured by class (standing red, slanted green, lying blue), the boat grey.
+  /// Written as an RGB PNG; throws binpick::Error when the file cannot be written.
+  void WriteTopViewPng(const std::filesystem::path& file, double pixel_m = 0.0005) const;
 
   /// The generated MJCF, for inspection and for writing next to the ground truth.
   const std::string& Mjcf() const;

@@ -1,0 +1,138 @@
+// binpick scene: a seeded pellet pile in the twin, its ground truth and an overview picture.
+#include <chrono>
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+#include <memory>
+#include <ostream>
+
+#include <nlohmann/json.hpp>
+
+#include <binpick/control/cli.hpp>
+#include <binpick/hw/cell_config.hpp>
+#include <binpick/hw/errors.hpp>
+#include <binpick/twin/cell_world.hpp>
+
+#include "commands.hpp"
+
+namespace binpick::control::internal {
+
+namespace {
+
+struct SceneOptions {
+  std::string config;
+  int pellets = 30;
+  std::uint64_t seed = 1;
+  int layers = 2;
+  std::string out;
+};
+
+nlohmann::json TruthJson(const twin::CellWorld& world, const hw::CellConfig& cfg,
+                         const SceneOptions& o) {
+  nlohmann::json pellets = nlohmann::json::array();
+  for (const twin::PelletTruth& t : world.Truth()) {
+    const Eigen::Vector3d p = t.X_BasePellet.translation() * 1e3;
+    const Eigen::Vector3d axis = t.X_BasePellet.linear().col(2);
+    pellets.push_back({
+        {"id", t.id},
+        {"position_mm", {p.x(), p.y(), p.z()}},
+        {"axis", {axis.x(), axis.y(), axis.z()}},
+        {"class", std::string(twin::ToString(t.pellet_class))},
+        {"visible_fraction", t.visible_fraction},
+        {"inside_boat", t.inside_boat},
+    });
+  }
+  return {
+      {"frame", "robot base (X_BasePellet); axis is the pellet's z axis, either sign"},
+      {"config", cfg.source.string()},
+      {"seed", o.seed},
+      {"pellets_requested", o.pellets},
+      {"layers", o.layers},
+      {"settle_time_s", world.SettleTime()},
+      {"max_speed_mm_s", world.MaxPelletSpeed() * 1e3},
+      {"max_penetration_mm", world.MaxPenetration() * 1e3},
+      {"pellet",
+       {{"diameter_mm", cfg.pellet.diameter_m * 1e3}, {"length_mm", cfg.pellet.length_m * 1e3}}},
+      {"pellets", pellets},
+  };
+}
+
+int Scene(CliContext& ctx, const SceneOptions& o) {
+  const hw::CellConfig cfg = hw::LoadCellConfig(o.config);
+  const std::filesystem::path out(o.out);
+  std::filesystem::create_directories(out);
+
+  twin::PileOptions pile;
+  pile.pellets = o.pellets;
+  pile.seed = o.seed;
+  pile.layers = o.layers;
+  pile.progress = [&ctx](double t_s, double fastest_mps) {
+    char line[120];
+    std::snprintf(line, sizeof line, "settling: %.1f s simulated, fastest pellet %.1f mm/s\n", t_s,
+                  fastest_mps * 1e3);
+    ctx.err << line << std::flush;
+  };
+  const auto start = std::chrono::steady_clock::now();
+  const twin::CellWorld world = twin::CellWorld::DropPile(cfg, pile);
+  const double wall_s =
+      std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+
+  const nlohmann::json truth = TruthJson(world, cfg, o);
+  {
+    std::ofstream f(out / "ground_truth.json");
+    f << truth.dump(2) << "\n";
+    if (!f) throw binpick::Error("cannot write " + (out / "ground_truth.json").string());
+  }
+  {
+    std::ofstream f(out / "scene.xml");
+    f << world.Mjcf();
+    if (!f) throw binpick::Error("cannot write " + (out / "scene.xml").string());
+  }
+  world.WriteTopViewPng(out / "overview.png");
+
+  int counts[3] = {0, 0, 0};
+  int outside = 0;
+  int half_visible = 0;
+  for (const auto& p : truth["pellets"]) {
+    const std::string c = p["class"];
+    ++counts[c == "standing" ? 0 : c == "lying" ? 1 : 2];
+    outside += p["inside_boat"] ? 0 : 1;
+    half_visible += p["visible_fraction"].get<double>() >= 0.5 ? 1 : 0;
+  }
+  char summary[400];
+  std::snprintf(summary, sizeof summary,
+                "%d pellets, seed %llu: settled in %.2f s simulated (%.1f s wall); %d standing, %d "
+                "lying, %d slanted; %d at least half visible from above; %d outside the boat\n",
+                o.pellets, static_cast<unsigned long long>(o.seed), world.SettleTime(), wall_s,
+                counts[0], counts[1], counts[2], half_visible, outside);
+  ctx.out << summary << "wrote " << (out / "ground_truth.json").string() << ", "
+          << (out / "overview.png").string() << ", " << (out / "scene.xml").string() << "\n";
+  if (world.MaxPelletSpeed() >= pile.settle_speed_mps) {
+    ctx.out << "warning: the pile did not settle within " << pile.max_settle_time_s
+            << " s simulated\n";
+  }
+  return kExitOk;
+}
+
+}  // namespace
+
+void AddSceneCommand(CLI::App& app, CliContext& ctx) {
+  auto o = std::make_shared<SceneOptions>();
+  CLI::App* scene = app.add_subcommand(
+      "scene",
+      "Drop a seeded pellet pile into the twin's boat; write its ground truth (JSON, mm), "
+      "an overview picture (PNG) and the MuJoCo scene");
+  o->config = hw::DefaultConfigPath().string();
+  scene->add_option("--config", o->config, "cell configuration")->capture_default_str();
+  scene->add_option("--pellets", o->pellets, "how many pellets")
+      ->check(CLI::Range(1, 1000))
+      ->capture_default_str();
+  scene->add_option("--seed", o->seed, "seed of the pile")->capture_default_str();
+  scene->add_option("--layers", o->layers, "levels the pellets fall from (1 to 3)")
+      ->check(CLI::Range(1, 3))
+      ->capture_default_str();
+  scene->add_option("--out", o->out, "output folder")->required();
+  scene->callback(Guarded(ctx, [&ctx, o] { return Scene(ctx, *o); }));
+}
+
+}  // namespace binpick::control::internal
