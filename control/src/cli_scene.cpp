@@ -48,6 +48,7 @@ nlohmann::json TruthJson(const twin::CellWorld& world, const hw::CellConfig& cfg
       {"seed", o.seed},
       {"pellets_requested", o.pellets},
       {"layers", o.layers},
+      {"settled", world.Settled()},
       {"settle_time_s", world.SettleTime()},
       {"max_speed_mm_s", world.MaxPelletSpeed() * 1e3},
       {"max_penetration_mm", world.MaxPenetration() * 1e3},
@@ -57,10 +58,25 @@ nlohmann::json TruthJson(const twin::CellWorld& world, const hw::CellConfig& cfg
   };
 }
 
+void WriteText(const std::filesystem::path& file, const std::string& text) {
+  std::ofstream f(file);
+  f << text;
+  f.close();  // a failure to flush (disk full) shows only here
+  if (!f) throw binpick::Error("cannot write " + file.string());
+}
+
 int Scene(CliContext& ctx, const SceneOptions& o) {
   const hw::CellConfig cfg = hw::LoadCellConfig(o.config);
   const std::filesystem::path out(o.out);
-  std::filesystem::create_directories(out);
+  std::error_code error;
+  std::filesystem::create_directories(out, error);
+  // Find out now, not after the simulation, whether the results can be written.
+  const std::filesystem::path probe = out / ".binpick_write_test";
+  if (error || !std::ofstream(probe)) {
+    throw binpick::Error("cannot write to the output folder '" + out.string() +
+                         "': " + (error ? error.message() : std::string("permission denied")));
+  }
+  std::filesystem::remove(probe, error);
 
   twin::PileOptions pile;
   pile.pellets = o.pellets;
@@ -78,16 +94,8 @@ int Scene(CliContext& ctx, const SceneOptions& o) {
       std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
 
   const nlohmann::json truth = TruthJson(world, cfg, o);
-  {
-    std::ofstream f(out / "ground_truth.json");
-    f << truth.dump(2) << "\n";
-    if (!f) throw binpick::Error("cannot write " + (out / "ground_truth.json").string());
-  }
-  {
-    std::ofstream f(out / "scene.xml");
-    f << world.Mjcf();
-    if (!f) throw binpick::Error("cannot write " + (out / "scene.xml").string());
-  }
+  WriteText(out / "ground_truth.json", truth.dump(2) + "\n");
+  WriteText(out / "scene.xml", world.Mjcf());
   world.WriteTopViewPng(out / "overview.png");
 
   int counts[3] = {0, 0, 0};
@@ -107,9 +115,10 @@ int Scene(CliContext& ctx, const SceneOptions& o) {
                 counts[0], counts[1], counts[2], half_visible, outside);
   ctx.out << summary << "wrote " << (out / "ground_truth.json").string() << ", "
           << (out / "overview.png").string() << ", " << (out / "scene.xml").string() << "\n";
-  if (world.MaxPelletSpeed() >= pile.settle_speed_mps) {
-    ctx.out << "warning: the pile did not settle within " << pile.max_settle_time_s
-            << " s simulated\n";
+  if (!world.Settled()) {
+    ctx.err << "warning: the pile did not settle within " << pile.max_settle_time_s
+            << " s simulated (fastest pellet " << world.MaxPelletSpeed() * 1e3
+            << " mm/s); ground_truth.json says \"settled\": false\n";
   }
   return kExitOk;
 }
@@ -125,7 +134,7 @@ void AddSceneCommand(CLI::App& app, CliContext& ctx) {
   o->config = hw::DefaultConfigPath().string();
   scene->add_option("--config", o->config, "cell configuration")->capture_default_str();
   scene->add_option("--pellets", o->pellets, "how many pellets")
-      ->check(CLI::Range(1, 1000))
+      ->check(CLI::Range(1, twin::kMaxPellets))
       ->capture_default_str();
   scene->add_option("--seed", o->seed, "seed of the pile")->capture_default_str();
   scene->add_option("--layers", o->layers, "levels the pellets fall from (1 to 3)")

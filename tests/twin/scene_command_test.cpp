@@ -1,9 +1,12 @@
+#include <cstdio>
 #include <filesystem>
 #include <fstream>
+#include <iterator>
 #include <sstream>
 
 #include <gtest/gtest.h>
 #include <nlohmann/json.hpp>
+#include <unistd.h>
 
 #include <binpick/control/cli.hpp>
 
@@ -11,7 +14,8 @@ namespace binpick::control {
 namespace {
 
 TEST(SceneCommand, WritesGroundTruthPictureAndScene) {
-  const auto out = std::filesystem::temp_directory_path() / "binpick_scene_command_test";
+  const auto out = std::filesystem::temp_directory_path() /
+                   ("binpick_scene_command_test_" + std::to_string(::getpid()));
   std::filesystem::remove_all(out);
   std::ostringstream stdout_text;
   std::ostringstream stderr_text;
@@ -38,13 +42,37 @@ TEST(SceneCommand, WritesGroundTruthPictureAndScene) {
     EXPECT_NEAR(ax * ax + ay * ay + az * az, 1.0, 1e-9);
     EXPECT_TRUE(p["inside_boat"].get<bool>());
   }
-  // The picture is a PNG of the boat at 0.5 mm per pixel.
+  EXPECT_TRUE(truth["settled"].get<bool>());
+  // The picture is a PNG of the boat (276 x 156 mm outside) at 0.5 mm per pixel.
   std::ifstream png(out / "overview.png", std::ios::binary);
-  char magic[8] = {};
-  png.read(magic, 8);
-  EXPECT_EQ(std::string(magic + 1, 3), "PNG");
-  EXPECT_TRUE(std::filesystem::exists(out / "scene.xml"));
+  unsigned char header[24] = {};
+  png.read(reinterpret_cast<char*>(header), sizeof header);
+  EXPECT_EQ(std::string(reinterpret_cast<char*>(header) + 1, 3), "PNG");
+  auto be32 = [&](int at) {
+    return (header[at] << 24) | (header[at + 1] << 16) | (header[at + 2] << 8) | header[at + 3];
+  };
+  EXPECT_EQ(be32(16), 552);  // width, px
+  EXPECT_EQ(be32(20), 312);  // height, px
+  // The scene is the settled pile: the pellets are where the ground truth says.
+  std::ifstream xml(out / "scene.xml");
+  const std::string scene((std::istreambuf_iterator<char>(xml)), std::istreambuf_iterator<char>());
+  EXPECT_NE(scene.find("<body name=\"pellet_11\""), std::string::npos);
+  char first_pos[64];
+  std::snprintf(first_pos, sizeof first_pos, "pos=\"%.6g",
+                truth["pellets"][0]["position_mm"][0].get<double>() * 1e-3);
+  EXPECT_NE(scene.find(std::string(first_pos).substr(0, 11)), std::string::npos) << first_pos;
   std::filesystem::remove_all(out);
+}
+
+TEST(SceneCommand, UnwritableOutputFolderFailsBeforeSimulating) {
+  std::ostringstream o;
+  std::ostringstream e;
+  EXPECT_EQ(RunCli({"scene", "--pellets", "5", "--out", "/proc/binpick_cannot_be_here"}, o, e),
+            kExitFailure);
+  EXPECT_NE(e.str().find("cannot write to the output folder '/proc/binpick_cannot_be_here'"),
+            std::string::npos)
+      << e.str();
+  EXPECT_EQ(e.str().find("settling"), std::string::npos);  // nothing was simulated
 }
 
 TEST(SceneCommand, BadOptionsAreUsageErrors) {

@@ -40,11 +40,15 @@ struct PelletTruth {
   bool inside_boat = true;  // the centre lies inside the boat interior
 };
 
+/// The most pellets a pile may have: MuJoCo 2.2 preallocates contact and constraint buffers
+/// (and njmax x njmax matrices), measured for piles up to this size.
+inline constexpr int kMaxPellets = 300;
+
 /// What to pile: N pellets dropped at once from `layers` levels above the boat floor (more
 /// levels when a level's grid cannot hold its share); a level lands as a layer when there are
 /// enough pellets to cover the floor.
 struct PileOptions {
-  int pellets = 30;
+  int pellets = 30;  // 1 to kMaxPellets
   std::uint64_t seed = 1;
   int layers = 2;                  // 1..3
   double settle_speed_mps = 1e-3;  // m/s: the pile has settled when every pellet is slower
@@ -64,7 +68,19 @@ struct PhysicsOptions {
   // Contact dimension 6: sliding, torsional and rolling friction. Without rolling friction the
   // multi-point contacts of a lying cylinder keep it creeping at mm/s.
   int condim = 6;
+  // MuJoCo's no-slip post-pass: soft contacts let a pellet perched on others creep until it
+  // tips, long after the pile looked settled.
+  int noslip_iterations = 3;
   int contacts_per_pellet = 8;  // sizes MuJoCo's preallocated contact buffer (about 5 used)
+};
+
+/// How close the simulation came to MuJoCo's preallocated limits, and whether it complained.
+struct SimulationHealth {
+  int warnings = 0;          // MuJoCo warnings so far (any is a defect: full buffers lose contacts)
+  int max_contacts = 0;      // most contacts at once
+  int contact_capacity = 0;  // nconmax
+  int max_constraint_rows = 0;
+  int constraint_rows_capacity = 0;  // njmax
 };
 
 /// The cell world. Not thread-safe.
@@ -78,9 +94,11 @@ class CellWorld {
   CellWorld(CellWorld&&) noexcept;
   CellWorld& operator=(CellWorld&&) noexcept;
 
-  /// Drops options.pellets pellets into the boat from seeded random poses, in options.layers
-  /// waves, and lets each wave settle. The same options give the same pile, to the bit.
-  /// Throws binpick::Error for options out of range.
+  /// Drops options.pellets pellets into the boat from seeded random poses (options.layers levels
+  /// falling at once) and lets them settle. The same options give the same pile, to the bit, with
+  /// the same build (std:: distributions differ between standard libraries).
+  /// Throws binpick::Error for options out of range, and when MuJoCo ran out of contact or
+  /// constraint buffers (the pile would be wrong).
   static CellWorld DropPile(const hw::CellConfig& config, const PileOptions& options,
                             PhysicsOptions physics = {});
 
@@ -102,11 +120,16 @@ class CellWorld {
   /// Written as an RGB PNG; throws binpick::Error when the file cannot be written.
   void WriteTopViewPng(const std::filesystem::path& file, double pixel_m = 0.0005) const;
 
-  /// The generated MJCF, for inspection and for writing next to the ground truth.
-  const std::string& Mjcf() const;
+  /// The MJCF of the world as it is now (pellets where they lie, at rest), for inspection and
+  /// for writing next to the ground truth.
+  std::string Mjcf() const;
 
   /// Simulated time DropPile took until every pellet was slower than the settle speed, s.
   double SettleTime() const;
+  /// Whether DropPile's pile settled within max_settle_time_s.
+  bool Settled() const;
+
+  SimulationHealth Health() const;
 
  private:
   struct Impl;
