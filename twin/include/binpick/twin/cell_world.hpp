@@ -40,8 +40,9 @@ struct PelletTruth {
   bool inside_boat = true;  // the centre lies inside the boat interior
 };
 
-/// The most pellets a pile may have: MuJoCo 2.2 preallocates contact and constraint buffers
-/// (and njmax x njmax matrices), measured for piles up to this size.
+/// The most pellets a pile may have. MuJoCo 2.2 preallocates contact and constraint buffers
+/// (and njmax x njmax matrices) that grow with the square of the pile: a 100-pellet pile peaks
+/// at about 430 MB resident; larger piles are allowed up to this bound but not yet measured.
 inline constexpr int kMaxPellets = 300;
 
 /// What to pile: N pellets dropped at once from `layers` levels above the boat floor (more
