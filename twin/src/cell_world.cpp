@@ -151,7 +151,6 @@ std::string BuildCellMjcf(const hw::CellConfig& config, const std::vector<hw::Po
 struct CellWorld::Impl {
   hw::CellConfig config;
   PhysicsOptions physics;
-  std::string mjcf;
   internal::ModelPtr model;
   internal::DataPtr data;
   std::vector<int> pellet_body;
@@ -172,8 +171,7 @@ CellWorld::CellWorld(const hw::CellConfig& config, const std::vector<hw::Pose>& 
     : impl_(std::make_unique<Impl>()) {
   impl_->config = config;
   impl_->physics = physics;
-  impl_->mjcf = BuildCellMjcf(config, X_BasePellets, physics);
-  impl_->model = internal::LoadMjcfText(impl_->mjcf, "cell");
+  impl_->model = internal::LoadMjcfText(BuildCellMjcf(config, X_BasePellets, physics), "cell");
   impl_->data.reset(mj_makeData(impl_->model.get()));
   if (!impl_->data) throw Error("twin: MuJoCo could not allocate the cell's simulation data");
   const mjModel* m = impl_->model.get();
@@ -249,8 +247,8 @@ CellWorld CellWorld::DropPile(const hw::CellConfig& config, const PileOptions& o
   Impl& w = *world.impl_;
 
   // Fall and settle: until every pellet's centre has stayed slower than the settle speed for
-  // 0.3 s (checked every 10 ms). Spin is not counted: MuJoCo's soft contacts leave settled
-  // pellets turning by a fraction of a degree per second, which would never pass.
+  // 0.3 s (checked every 10 ms). Spin is not counted: MuJoCo's soft contacts leave some settled
+  // pellets turning by about a degree per second, which would never pass.
   const int check_every = std::max(1, static_cast<int>(std::lround(0.01 / physics.timestep_s)));
   int calm_checks = 0;
   constexpr int kCalmChecks = 30;  // 0.3 s: a pellet tipping off another starts slowly
