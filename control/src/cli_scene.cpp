@@ -5,6 +5,7 @@
 #include <fstream>
 #include <memory>
 #include <ostream>
+#include <vector>
 
 #include <nlohmann/json.hpp>
 
@@ -27,10 +28,10 @@ struct SceneOptions {
   std::string out;
 };
 
-nlohmann::json TruthJson(const twin::CellWorld& world, const hw::CellConfig& cfg,
-                         const SceneOptions& o) {
+nlohmann::json TruthJson(const twin::CellWorld& world, const std::vector<twin::PelletTruth>& truths,
+                         const hw::CellConfig& cfg, const SceneOptions& o) {
   nlohmann::json pellets = nlohmann::json::array();
-  for (const twin::PelletTruth& t : world.Truth()) {
+  for (const twin::PelletTruth& t : truths) {
     const Eigen::Vector3d p = t.X_BasePellet.translation() * 1e3;
     const Eigen::Vector3d axis = t.X_BasePellet.linear().col(2);
     pellets.push_back({
@@ -93,7 +94,8 @@ int Scene(CliContext& ctx, const SceneOptions& o) {
   const double wall_s =
       std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
 
-  const nlohmann::json truth = TruthJson(world, cfg, o);
+  const std::vector<twin::PelletTruth> truths = world.Truth();  // ray casts: once
+  const nlohmann::json truth = TruthJson(world, truths, cfg, o);
   WriteText(out / "ground_truth.json", truth.dump(2) + "\n");
   WriteText(out / "scene.xml", world.Mjcf());
   world.WriteTopViewPng(out / "overview.png");
@@ -101,18 +103,19 @@ int Scene(CliContext& ctx, const SceneOptions& o) {
   int counts[3] = {0, 0, 0};
   int outside = 0;
   int half_visible = 0;
-  for (const auto& p : truth["pellets"]) {
-    const std::string c = p["class"];
-    ++counts[c == "standing" ? 0 : c == "lying" ? 1 : 2];
-    outside += p["inside_boat"] ? 0 : 1;
-    half_visible += p["visible_fraction"].get<double>() >= 0.5 ? 1 : 0;
+  for (const twin::PelletTruth& t : truths) {
+    ++counts[static_cast<int>(t.pellet_class)];
+    outside += t.inside_boat ? 0 : 1;
+    half_visible += t.visible_fraction >= 0.5 ? 1 : 0;
   }
   char summary[400];
   std::snprintf(summary, sizeof summary,
                 "%d pellets, seed %llu: settled in %.2f s simulated (%.1f s wall); %d standing, %d "
                 "lying, %d slanted; %d at least half visible from above; %d outside the boat\n",
                 o.pellets, static_cast<unsigned long long>(o.seed), world.SettleTime(), wall_s,
-                counts[0], counts[1], counts[2], half_visible, outside);
+                counts[static_cast<int>(twin::PelletClass::kStanding)],
+                counts[static_cast<int>(twin::PelletClass::kLying)],
+                counts[static_cast<int>(twin::PelletClass::kSlanted)], half_visible, outside);
   ctx.out << summary << "wrote " << (out / "ground_truth.json").string() << ", "
           << (out / "overview.png").string() << ", " << (out / "scene.xml").string() << "\n";
   if (!world.Settled()) {

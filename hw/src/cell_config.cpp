@@ -125,7 +125,6 @@ class Problems {
     return false;
   }
 
-  const std::string& File() const { return file_; }
   bool Empty() const { return list_.empty(); }
   // The problems in file order (those without a line last), for a person to work down.
   std::vector<std::string> Sorted() const {

@@ -79,10 +79,6 @@ double RotationAngleBetween(const Eigen::Matrix3d& R_a, const Eigen::Matrix3d& R
   return Eigen::AngleAxisd(R_a.transpose() * R_b).angle();
 }
 
-Pose Orthonormalized(const Pose& X) {
-  return MakePose(X.translation(), Eigen::Quaterniond(X.linear()).normalized().toRotationMatrix());
-}
-
 double RoundForPrinting(double value, int decimals) {
   const double scale = std::pow(10.0, decimals);
   const double rounded = std::round(value * scale) / scale;

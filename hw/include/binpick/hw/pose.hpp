@@ -48,9 +48,6 @@ Pose Interpolate(const Pose& X_0, const Pose& X_1, double s);
 /// The angle (rad, in [0, pi]) of the rotation that takes R_a to R_b.
 double RotationAngleBetween(const Eigen::Matrix3d& R_a, const Eigen::Matrix3d& R_b);
 
-/// Re-orthonormalises the rotation part (after many compositions or parsing).
-Pose Orthonormalized(const Pose& X);
-
 /// Rounds to the given decimals, turning -0 into 0, for text meant for people.
 double RoundForPrinting(double value, int decimals);
 
