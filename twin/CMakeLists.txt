@@ -3,15 +3,18 @@
 # sensors and the virtual controller build on it.
 add_library(binpick_twin
   src/arm_model.cpp
+  src/cell_mjcf.cpp
   src/cell_world.cpp
   src/mujoco_util.cpp
 )
 add_library(binpick::twin ALIAS binpick_twin)
 target_include_directories(binpick_twin PUBLIC $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>)
+find_package(PkgConfig REQUIRED)
+pkg_check_modules(TINYXML2 REQUIRED IMPORTED_TARGET tinyxml2)
 find_path(LODEPNG_INCLUDE_DIR lodepng.h REQUIRED)
 find_library(LODEPNG_LIBRARY lodepng REQUIRED)
 target_include_directories(binpick_twin PRIVATE ${LODEPNG_INCLUDE_DIR})
 target_link_libraries(binpick_twin
   PUBLIC binpick::hw
-  PRIVATE binpick_flags mujoco::mujoco ${LODEPNG_LIBRARY})
+  PRIVATE binpick_flags mujoco::mujoco PkgConfig::TINYXML2 ${LODEPNG_LIBRARY})
 target_compile_definitions(binpick_twin PRIVATE BINPICK_SCENES_DIR="${BINPICK_SCENES_DIR}")

@@ -52,7 +52,7 @@ nlohmann::json TruthJson(const twin::CellWorld& world, const std::vector<twin::P
       {"settled", world.Settled()},
       {"settle_time_s", world.SettleTime()},
       {"max_speed_mm_s", world.MaxPelletSpeed() * 1e3},
-      {"max_penetration_mm", world.MaxPenetration() * 1e3},
+      {"max_penetration_mm", world.SettlePenetration() * 1e3},
       {"pellet",
        {{"diameter_mm", cfg.pellet.diameter_m * 1e3}, {"length_mm", cfg.pellet.length_m * 1e3}}},
       {"pellets", pellets},

@@ -21,13 +21,20 @@ hw::Pose InBoat(double x_mm, double y_mm, double z_mm, double tilt_deg = 0.0) {
   return Config().boat.X_BaseBoat * hw::FromKuka({x_mm, y_mm, z_mm, 0.0, tilt_deg, 0.0});
 }
 
+// The physics on its own: no pellet falls asleep (sleeping would hold a toppling one still).
+PhysicsOptions Awake() {
+  PhysicsOptions physics;
+  physics.sleep = false;
+  return physics;
+}
+
 double TiltDeg(const hw::Pose& X) {
   return hw::RadToDeg(std::acos(std::min(1.0, std::abs(X.linear().col(2).z()))));
 }
 
 TEST(CellWorld, StandingPelletStaysStandingOnTheFloor) {
   const double half_length_mm = Config().pellet.length_m / 2 * 1e3;
-  CellWorld world(Config(), {InBoat(0, 0, half_length_mm)});
+  CellWorld world(Config(), {InBoat(0, 0, half_length_mm)}, Awake());
   const hw::Pose start = world.PelletPose(0);
   world.Step(10.0);
   const hw::Pose end = world.PelletPose(0);
@@ -40,7 +47,7 @@ TEST(CellWorld, StandingPelletStaysStandingOnTheFloor) {
 TEST(CellWorld, StandingPelletStaysStandingOnAnother) {
   // MuJoCo's single-point convex contact topples this one; multiccd keeps it up.
   const double l_mm = Config().pellet.length_m * 1e3;
-  CellWorld world(Config(), {InBoat(0, 0, l_mm / 2), InBoat(0, 0, 1.5 * l_mm)});
+  CellWorld world(Config(), {InBoat(0, 0, l_mm / 2), InBoat(0, 0, 1.5 * l_mm)}, Awake());
   world.Step(10.0);
   const hw::Pose top = world.PelletPose(1);
   EXPECT_LT(TiltDeg(top), 1.0);
@@ -73,7 +80,8 @@ TEST(CellWorld, AHundredPelletPileSettlesInTheBoat) {
   options.pellets = 100;
   options.layers = 3;
   options.seed = 1;
-  CellWorld world = CellWorld::DropPile(Config(), options);
+  // Awake: "settled" is then the physics' own, not sleep holding pellets still.
+  CellWorld world = CellWorld::DropPile(Config(), options, Awake());
   // Settled: every pellet slower than 1 mm/s for 0.3 s, within the 5 s allowed. (The issue's
   // target is 3 s; across seeds 1..10 the pile settles within 3 s for 8 of 10 - this seed takes
   // about 3.6 s. Measured, not asserted here: see the closing note of issue 3.)
@@ -84,7 +92,7 @@ TEST(CellWorld, AHundredPelletPileSettlesInTheBoat) {
   EXPECT_EQ(health.warnings, 0);
   EXPECT_LT(health.max_contacts, health.contact_capacity);
   EXPECT_LT(world.MaxPelletSpeed(), options.settle_speed_mps);
-  EXPECT_LT(world.MaxPenetration(), 0.5e-3);
+  EXPECT_LT(world.SettlePenetration(), 0.5e-3);
   const std::vector<PelletTruth> truth = world.Truth();
   ASSERT_EQ(truth.size(), 100u);
   int counts[3] = {0, 0, 0};

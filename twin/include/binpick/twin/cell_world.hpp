@@ -1,9 +1,19 @@
-// The cell's physical world in MuJoCo: the boat on its table and the pellets in it.
+// The cell's physical world in MuJoCo: the KR 5 arc with its tool (suction cup on a rod, the
+// scanner and the camera beside it), the boat on its table with the pellets in it, the guide
+// tube over its collector, and the floor.
 //
-// The scene is generated from the cell configuration (boat pose and size, pellet size and
-// density), so that the twin and the configuration cannot disagree about dimensions. Positions
-// are in the robot base frame, which is MuJoCo's world frame. MuJoCo's headers stay in
-// twin/src.
+// The scene is generated from the cell configuration (boat, tube, tool and pellet dimensions,
+// the calibrated tool frames) and the arm's MJCF (scenes/kr5_arc.xml), so that the twin and the
+// configuration cannot disagree about dimensions. Positions are in the robot base frame, which
+// is MuJoCo's world frame. MuJoCo's headers stay in twin/src.
+//
+// The arm is driven, as a position-controlled industrial arm is: MoveArm() sets its joints every
+// step and nothing pushes it back; its contacts with the fixed cell are recorded as collisions.
+//
+// Sleeping: a pellet that has been at rest for a while is held still and touches only what moves
+// (the awake pellets, the arm, the carried pellet) until something moving comes near it; then it
+// wakes and the physics moves it again. A settled pile costs almost nothing to simulate, and a
+// pellet at rest does not creep the way MuJoCo's soft contacts make it creep.
 #pragma once
 
 #include <cstdint>
@@ -14,6 +24,7 @@
 #include <vector>
 
 #include <binpick/hw/cell_config.hpp>
+#include <binpick/hw/kr5.hpp>
 #include <binpick/hw/pose.hpp>
 
 namespace binpick::twin {
@@ -29,6 +40,17 @@ inline constexpr double kClassToleranceRad = 15.0 * 3.14159265358979323846 / 180
 /// The class of a pellet whose axis (unit, either sign) is axis_Base.
 PelletClass ClassifyAxis(const Eigen::Vector3d& axis_Base);
 
+/// Where a pellet is.
+enum class PelletLocation {
+  kBoat,       // inside the boat's interior
+  kHeld,       // on the suction cup
+  kTube,       // inside the guide tube's bore, on its way down (or stuck)
+  kCollector,  // in the collector below the tube: placed
+  kLost,       // anywhere else: on the floor, the table, the tube's rim, a boat wall
+};
+
+std::string_view ToString(PelletLocation location);
+
 /// Ground truth of one pellet.
 struct PelletTruth {
   int id = 0;
@@ -38,6 +60,43 @@ struct PelletTruth {
   /// plane), the fraction that no other pellet covers, in [0, 1].
   double visible_fraction = 0.0;
   bool inside_boat = true;  // the centre lies inside the boat interior
+  PelletLocation location = PelletLocation::kBoat;
+};
+
+/// The suction cup's seal: when it forms and how much it holds.
+///
+/// The cup seals on a pellet when its tip touches a flat end or the curved side nearly
+/// square-on: the cup axis within max_angle of the surface's inward normal, the tip within
+/// max_gap of the surface (or pressed into it up to max_press), and the whole cup on the surface
+/// (on an end face: the cup's centre at most radius - cup radius from the pellet axis; on the
+/// side: at most half the length - cup radius from the middle along the axis; the cup's bellows
+/// take the side's curvature). A sealed pellet is held by the vacuum on the cup's area: it comes
+/// off when the pull away from the cup exceeds that force, when the shear exceeds friction times
+/// what is left of it, or when the moment about the cup's rim exceeds the force times the cup's
+/// radius over two.
+struct SuctionOptions {
+  double max_angle_rad = 10.0 * 3.14159265358979323846 / 180.0;  // rad
+  double max_gap_m = 0.0008;                                     // m, above the surface
+  double max_press_m = 0.003;                                    // m, into the surface
+  double vacuum_pa = 60e3;                                       // Pa below ambient
+  double friction = 0.5;                                         // cup on pellet
+};
+
+/// The robot touching the fixed cell (boat, table, tube, collector, floor), or a pellet with
+/// anything but the cup.
+struct Collision {
+  double time_s = 0.0;       // simulated
+  std::string robot_geom;    // the arm's or the tool's geom ("link_5", "tool_cup", ...)
+  std::string other_geom;    // what it touched
+  double penetration_m = 0;  // deepest at that moment
+};
+
+/// What the suction did on its own (the seal formed or broke).
+struct SuctionEvent {
+  double time_s = 0.0;
+  int pellet = -1;
+  bool sealed = false;  // true: formed; false: broken or released
+  std::string reason;   // "sealed on the end face", "pulled off: 3.2 N over 3.0 N", "released"
 };
 
 /// The most pellets a pile may have. MuJoCo 2.2 preallocates contact and constraint buffers
@@ -73,6 +132,14 @@ struct PhysicsOptions {
   // tips, long after the pile looked settled.
   int noslip_iterations = 3;
   int contacts_per_pellet = 8;  // sizes MuJoCo's preallocated contact buffer (about 5 used)
+  // Sleeping (see the top of this file). Off: every pellet is simulated all the time.
+  bool sleep = true;
+  double sleep_speed_mps = 1e-3;   // m/s: a pellet slower than this ...
+  double sleep_after_s = 0.3;      // s: ... for this long falls asleep
+  double wake_distance_m = 0.002;  // m: something moving this close wakes it: the robot, or
+  double wake_speed_mps = 0.01;    // m/s: a pellet faster than this (above the sleep speed, so
+                                   // that the settling jitter of its neighbours does not)
+  SuctionOptions suction;
 };
 
 /// How close the simulation came to MuJoCo's preallocated limits, and whether it complained.
@@ -103,8 +170,37 @@ class CellWorld {
   static CellWorld DropPile(const hw::CellConfig& config, const PileOptions& options,
                             PhysicsOptions physics = {});
 
-  /// Advances the simulation.
+  /// Advances the simulation; the arm holds still.
   void Step(double seconds);
+
+  // ---- The arm (driven: see the top of this file) ----
+
+  /// Moves the arm linearly in joint space from where it is to q over `seconds` (a whole number
+  /// of time steps, at least one), advancing the simulation; the robot's interpolator calls this
+  /// once per control cycle. Throws binpick::Error for a non-finite q.
+  void MoveArm(const hw::Joints& q, double seconds);
+  /// Puts the arm at q at once, at rest (the start of a test, not a motion).
+  void SetArmJoints(const hw::Joints& q);
+  hw::Joints ArmJoints() const;
+  /// The flange and the TCP (the cup's tip) as MuJoCo's model has them.
+  hw::Pose FlangePose() const;
+  hw::Pose TcpPose() const;
+  /// Collisions since the last call, oldest first; one entry per touching pair and contact
+  /// episode (a pair that keeps touching is reported once, when it starts).
+  std::vector<Collision> TakeCollisions();
+
+  // ---- Suction ----
+
+  /// Switches the vacuum on or off. On: the cup seals on the first pellet it touches square-on
+  /// (SuctionOptions). Off: a held pellet is released and falls.
+  void SetSuction(bool on);
+  bool SuctionOn() const;
+  /// The vacuum switch: true while the cup holds a seal.
+  bool Vacuum() const;
+  /// The pellet on the cup, or -1.
+  int HeldPellet() const;
+  /// Seals formed and broken since the last call, oldest first.
+  std::vector<SuctionEvent> TakeSuctionEvents();
   /// Simulated time since the world was made, s.
   double Time() const;
 
@@ -112,9 +208,13 @@ class CellWorld {
   hw::Pose PelletPose(int id) const;
   /// Speed of the fastest pellet's centre, m/s.
   double MaxPelletSpeed() const;
-  /// The deepest interpenetration among current contacts, m (0 when none).
+  /// The deepest interpenetration among current contacts, m (0 when none; sleeping pellets
+  /// touch only what moves).
   double MaxPenetration() const;
   std::vector<PelletTruth> Truth() const;
+  PelletLocation Location(int id) const;
+  /// Pellets asleep now (0 when PhysicsOptions::sleep is off).
+  int AsleepCount() const;
 
   /// A picture of the boat seen straight from above (orthographic, pixel_m per pixel), shaded by
   /// height; pellets coloured by class (standing red, slanted green, lying blue), the boat grey.
@@ -127,6 +227,9 @@ class CellWorld {
 
   /// Simulated time DropPile took until every pellet was slower than the settle speed, s.
   double SettleTime() const;
+  /// The deepest interpenetration when DropPile's pile had settled, before it fell asleep, m
+  /// (asleep, pellets no longer touch each other, so MaxPenetration() does not see it).
+  double SettlePenetration() const;
   /// Whether DropPile's pile settled within max_settle_time_s.
   bool Settled() const;
 
@@ -137,8 +240,9 @@ class CellWorld {
   std::unique_ptr<Impl> impl_;
 };
 
-/// The MJCF text of the cell with the pellets at the given poses.
+/// The MJCF text of the cell with the pellets at the given poses; the arm from arm_mjcf (which
+/// must use degrees and the xyz Euler sequence, and have a body kr5_base and a site flange).
 std::string BuildCellMjcf(const hw::CellConfig& config, const std::vector<hw::Pose>& X_BasePellets,
-                          const PhysicsOptions& physics);
+                          const PhysicsOptions& physics, const std::filesystem::path& arm_mjcf);
 
 }  // namespace binpick::twin

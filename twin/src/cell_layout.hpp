@@ -1,0 +1,45 @@
+// What the generated cell MJCF and the simulation that runs it agree on: collision categories,
+// geom groups and names. Private to the twin.
+#pragma once
+
+#include <string>
+
+namespace binpick::twin::internal {
+
+// Collision categories. MuJoCo makes a contact between two geoms when (contype1 & conaffinity2)
+// or (contype2 & conaffinity1) is non-zero: each category's contype is its own bit and its
+// conaffinity the categories it touches.
+//   fixed   the boat, table, tube, collector and floor: never each other, nothing fixed moves
+//   asleep  pellets at rest, held still (CellWorld's sleeping): touch only what moves
+//   awake   pellets the physics moves: touch everything
+//   robot   the arm and the tool: never themselves (the arm is driven, not simulated)
+//   held    the pellet on the cup: touches everything but the robot it hangs on
+inline constexpr int kFixedBit = 1;
+inline constexpr int kAsleepBit = 2;
+inline constexpr int kAwakeBit = 4;
+inline constexpr int kRobotBit = 8;
+inline constexpr int kHeldBit = 16;
+inline constexpr int kFixedAffinity = kAwakeBit | kRobotBit | kHeldBit;
+inline constexpr int kAsleepAffinity = kAwakeBit | kRobotBit | kHeldBit;
+inline constexpr int kAwakeAffinity = kFixedBit | kAsleepBit | kAwakeBit | kRobotBit | kHeldBit;
+inline constexpr int kRobotAffinity = kFixedBit | kAsleepBit | kAwakeBit;
+inline constexpr int kHeldAffinity = kFixedBit | kAsleepBit | kAwakeBit | kHeldBit;
+
+// Geom groups: what pictures and ray casts see.
+inline constexpr int kFixedGroup = 1;          // boat, table, tube, collector, floor
+inline constexpr int kRobotGroup = 2;          // arm and tool
+inline constexpr int kPelletGroup = 3;         // pellets
+inline constexpr int kCollisionOnlyGroup = 4;  // invisible collision proxies
+
+// Names in the generated model.
+inline constexpr const char* kTcpBody = "tcp";  // the suction cup's tip, frame X_FlangeTcp
+inline constexpr const char* kCupGeom = "tool_cup";
+inline std::string PelletName(int i) { return "pellet_" + std::to_string(i); }
+inline std::string SuctionWeldName(int i) { return "suction_" + std::to_string(i); }
+
+// Tool dimensions the configuration does not hold, m.
+inline constexpr double kCupLength = 0.012;  // bellows cup below the rod
+inline constexpr double kCollectorDepth = 0.06;
+inline constexpr double kCollectorGap = 0.005;  // between the tube's end and the collector's rim
+
+}  // namespace binpick::twin::internal

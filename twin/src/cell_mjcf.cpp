@@ -1,0 +1,303 @@
+// The cell's MJCF, generated from the cell configuration and the arm's model file.
+#include <cmath>
+#include <cstdio>
+#include <sstream>
+
+#include <tinyxml2.h>
+
+#include <binpick/hw/errors.hpp>
+#include <binpick/twin/arm_model.hpp>
+#include <binpick/twin/cell_world.hpp>
+
+#include "cell_layout.hpp"
+
+namespace binpick::twin {
+
+namespace {
+
+using namespace internal;
+
+// Numbers in the MJCF text with every bit kept: the same inputs give the same model.
+std::string Num(double v) {
+  char text[40];
+  std::snprintf(text, sizeof text, "%.17g", v);
+  return text;
+}
+
+std::string Vec(const Eigen::Vector3d& p) {
+  return Num(p.x()) + " " + Num(p.y()) + " " + Num(p.z());
+}
+
+std::string Quat(const Eigen::Matrix3d& R) {
+  const Eigen::Quaterniond q(R);
+  return Num(q.w()) + " " + Num(q.x()) + " " + Num(q.y()) + " " + Num(q.z());
+}
+
+std::string PoseAttrs(const hw::Pose& X) {
+  return "pos=\"" + Vec(X.translation()) + "\" quat=\"" + Quat(X.linear()) + "\"";
+}
+
+std::string Category(int contype, int conaffinity, int group) {
+  return "contype=\"" + std::to_string(contype) + "\" conaffinity=\"" +
+         std::to_string(conaffinity) + "\" group=\"" + std::to_string(group) + "\"";
+}
+
+const std::string& FixedCategory() {
+  static const std::string c = Category(kFixedBit, kFixedAffinity, kFixedGroup);
+  return c;
+}
+
+// A box geom; `extra` adds attributes (collision category, group).
+std::string Box(const std::string& name, const Eigen::Vector3d& centre,
+                const Eigen::Vector3d& half_size, const char* rgba, const std::string& extra) {
+  return "      <geom name=\"" + name + "\" type=\"box\" pos=\"" + Vec(centre) + "\" size=\"" +
+         Vec(half_size) + "\" rgba=\"" + rgba + "\" " + extra + "/>\n";
+}
+
+// An open box: floor and four walls of thickness t around an interior of L x W x H whose floor
+// is at z = 0, growing outwards.
+std::string OpenBox(const std::string& prefix, double L, double W, double H, double t,
+                    const char* rgba, const std::string& extra) {
+  return Box(prefix + "floor", {0, 0, -t / 2}, {L / 2 + t, W / 2 + t, t / 2}, rgba, extra) +
+         Box(prefix + "wall_xp", {L / 2 + t / 2, 0, H / 2}, {t / 2, W / 2 + t, H / 2}, rgba,
+             extra) +
+         Box(prefix + "wall_xn", {-L / 2 - t / 2, 0, H / 2}, {t / 2, W / 2 + t, H / 2}, rgba,
+             extra) +
+         Box(prefix + "wall_yp", {0, W / 2 + t / 2, H / 2}, {L / 2, t / 2, H / 2}, rgba, extra) +
+         Box(prefix + "wall_yn", {0, -W / 2 - t / 2, H / 2}, {L / 2, t / 2, H / 2}, rgba, extra);
+}
+
+std::string ElementText(const tinyxml2::XMLElement& e) {
+  tinyxml2::XMLPrinter printer;
+  e.Accept(&printer);
+  return printer.CStr();
+}
+
+const tinyxml2::XMLElement* FindByName(const tinyxml2::XMLElement* root, const char* tag,
+                                       const char* name) {
+  for (const tinyxml2::XMLElement* e = root->FirstChildElement(); e; e = e->NextSiblingElement()) {
+    const char* n = e->Attribute("name");
+    if (std::string_view(e->Name()) == tag && n && std::string_view(n) == name) return e;
+    if (const tinyxml2::XMLElement* found = FindByName(e, tag, name)) return found;
+  }
+  return nullptr;
+}
+
+// The tool on the flange, in the flange frame: mounting plate, rod, cup (its own body, the one
+// suction welds pellets to), and the housings of the scanner and the camera beside it.
+std::string ToolBodies(const hw::CellConfig& config) {
+  const hw::Calibration& cal = config.calibration;
+  const hw::GripperConfig& grip = config.gripper;
+  const std::string robot = Category(kRobotBit, kRobotAffinity, kRobotGroup);
+  const Eigen::Vector3d tcp = cal.X_FlangeTcp.translation();
+  const Eigen::Vector3d axis = cal.X_FlangeTcp.linear().col(2);
+  const Eigen::Vector3d rod_start(0, 0, 0.010);  // the plate's face
+  const Eigen::Vector3d rod_end = tcp - kCupLength * axis;
+  std::ostringstream x;
+  x << "            <geom name=\"tool_plate\" type=\"cylinder\" size=\"0.04 0.005\" pos=\"0 0 "
+       "0.005\" rgba=\"0.5 0.5 0.55 1\" "
+    << robot << "/>\n";
+  if ((rod_end - rod_start).norm() > 1e-3) {
+    x << "            <geom name=\"tool_rod\" type=\"cylinder\" size=\""
+      << Num(grip.rod_diameter_m / 2) << "\" fromto=\"" << Vec(rod_start) << " " << Vec(rod_end)
+      << "\" rgba=\"0.7 0.7 0.72 1\" " << robot << "/>\n";
+  }
+  x << "            <body name=\"" << kTcpBody << "\" " << PoseAttrs(cal.X_FlangeTcp) << ">\n"
+    << "              <geom name=\"" << kCupGeom << "\" type=\"cylinder\" size=\""
+    << Num(grip.cup_diameter_m / 2) << " " << Num(kCupLength / 2) << "\" pos=\"0 0 "
+    << Num(-kCupLength / 2) << "\" rgba=\"0.15 0.15 0.2 1\" " << robot << "/>\n"
+    << "            </body>\n";
+  // scanCONTROL 29xx housing (about 96 x 33 x 85 mm) behind its window; Basler ace with lens
+  // (29 x 29 mm, 70 mm long) behind its optical centre.
+  x << "            <body name=\"scanner\" " << PoseAttrs(cal.X_FlangeScanner) << ">\n"
+    << "              <geom name=\"scanner_housing\" type=\"box\" size=\"0.048 0.0165 0.0425\" "
+       "pos=\"0 0 -0.0425\" rgba=\"0.8 0.1 0.1 1\" "
+    << robot << "/>\n"
+    << "            </body>\n"
+    << "            <body name=\"camera\" " << PoseAttrs(cal.X_FlangeCamera) << ">\n"
+    << "              <geom name=\"camera_housing\" type=\"box\" size=\"0.0145 0.0145 0.035\" "
+       "pos=\"0 0 -0.035\" rgba=\"0.2 0.3 0.8 1\" "
+    << robot << "/>\n"
+    << "            </body>\n";
+  return x.str();
+}
+
+// The arm from its MJCF file: its defaults as class "kr5", its body tree with the tool attached
+// at the flange site. Returns {defaults, bodies}.
+std::pair<std::string, std::string> ArmParts(const hw::CellConfig& config,
+                                             const std::filesystem::path& arm_mjcf) {
+  tinyxml2::XMLDocument doc;
+  const std::string where = "twin: arm model '" + arm_mjcf.string() + "'";
+  if (doc.LoadFile(arm_mjcf.c_str()) != tinyxml2::XML_SUCCESS) {
+    throw Error(where + ": " + (doc.ErrorStr() ? doc.ErrorStr() : "cannot be read"));
+  }
+  tinyxml2::XMLElement* root = doc.FirstChildElement("mujoco");
+  if (!root) throw Error(where + ": no <mujoco> root element");
+  const tinyxml2::XMLElement* compiler = root->FirstChildElement("compiler");
+  const char* angle = compiler ? compiler->Attribute("angle") : nullptr;
+  const char* seq = compiler ? compiler->Attribute("eulerseq") : nullptr;
+  if (!angle || std::string_view(angle) != "degree" || !seq || std::string_view(seq) != "xyz") {
+    throw Error(where + ": the cell needs <compiler angle=\"degree\" eulerseq=\"xyz\">");
+  }
+  tinyxml2::XMLElement* defaults = root->FirstChildElement("default");
+  tinyxml2::XMLElement* world = root->FirstChildElement("worldbody");
+  tinyxml2::XMLElement* base =
+      world ? const_cast<tinyxml2::XMLElement*>(FindByName(world, "body", "kr5_base")) : nullptr;
+  if (!base) throw Error(where + ": no body named 'kr5_base'");
+  const tinyxml2::XMLElement* flange = FindByName(base, "site", "flange");
+  if (!flange) throw Error(where + ": no site named 'flange'");
+
+  // The arm is driven, not simulated (a position-controlled industrial arm does not yield to
+  // pellets): CellWorld sets its joints every step, and a large armature makes it heavy enough
+  // that neither gravity nor contacts move it within a step.
+  std::string default_text;
+  if (defaults) {
+    tinyxml2::XMLElement* joint = defaults->FirstChildElement("joint");
+    if (!joint) joint = defaults->InsertNewChildElement("joint");
+    joint->SetAttribute("armature", "10000");
+    tinyxml2::XMLElement* geom = defaults->FirstChildElement("geom");
+    if (!geom) geom = defaults->InsertNewChildElement("geom");
+    geom->SetAttribute("contype", kRobotBit);
+    geom->SetAttribute("conaffinity", kRobotAffinity);
+    geom->SetAttribute("group", kRobotGroup);
+    for (const tinyxml2::XMLElement* e = defaults->FirstChildElement(); e;
+         e = e->NextSiblingElement()) {
+      default_text += "    " + ElementText(*e);
+    }
+  }
+  base->SetAttribute("childclass", "kr5");
+
+  // The tool's frame: a body where the flange site is.
+  tinyxml2::XMLElement* link6 = const_cast<tinyxml2::XMLElement*>(flange->Parent()->ToElement());
+  tinyxml2::XMLElement* mount = link6->InsertNewChildElement("body");
+  mount->SetAttribute("name", "flange");
+  for (const char* a : {"pos", "quat", "euler", "axisangle", "xyaxes", "zaxis"}) {
+    if (const char* v = flange->Attribute(a)) mount->SetAttribute(a, v);
+  }
+  mount->InsertNewText("@TOOL@");
+  std::string bodies = ElementText(*base);
+  const std::size_t at = bodies.find("@TOOL@");
+  bodies.replace(at, 6, "\n" + ToolBodies(config));
+  return {default_text, bodies};
+}
+
+}  // namespace
+
+std::string BuildCellMjcf(const hw::CellConfig& config, const std::vector<hw::Pose>& X_BasePellets,
+                          const PhysicsOptions& physics, const std::filesystem::path& arm_mjcf) {
+  const hw::BoatConfig& boat = config.boat;
+  const hw::PelletConfig& pellet = config.pellet;
+  const hw::TubeConfig& tube = config.tube;
+  const auto [arm_defaults, arm_bodies] = ArmParts(config, arm_mjcf);
+  const std::size_t n = X_BasePellets.size();
+  const std::size_t contacts = 200 + static_cast<std::size_t>(physics.contacts_per_pellet) * n;
+
+  std::ostringstream x;
+  x << "<mujoco model=\"binpick_cell\">\n"
+    << "  <!-- Generated by binpick::twin::BuildCellMjcf from the cell configuration and "
+    << arm_mjcf.filename().string() << "; edit those, not this. -->\n"
+    << "  <compiler angle=\"degree\" eulerseq=\"xyz\" autolimits=\"true\"/>\n"
+    // multiccd: several contact points between convex shapes, so that a pellet can stand on
+    // another one (MuJoCo's single-point convex contact topples it).
+    << "  <option timestep=\"" << Num(physics.timestep_s)
+    << "\" integrator=\"Euler\" cone=\"elliptic\" noslip_iterations=\"" << physics.noslip_iterations
+    << "\">\n"
+    << "    <flag multiccd=\"enable\"/>\n"
+    << "  </option>\n"
+    // MuJoCo 2.2 preallocates contacts and constraint rows (and a dense njmax x njmax matrix):
+    // size them for the pile, not for the worst case.
+    << "  <size nconmax=\"" << contacts << "\" njmax=\""
+    << static_cast<std::size_t>(physics.condim) * contacts << "\"/>\n"
+    << "  <default>\n"
+    << "    <geom solref=\"" << Num(physics.contact_time_constant_s) << " 1\" friction=\""
+    << Num(physics.sliding_friction) << " " << Num(physics.torsional_friction) << " "
+    << Num(physics.rolling_friction) << "\"/>\n"
+    << "    <default class=\"kr5\">\n"
+    << arm_defaults << "    </default>\n"
+    << "    <default class=\"pellet\">\n"
+    << "      <geom type=\"cylinder\" size=\"" << Num(pellet.diameter_m / 2) << " "
+    << Num(pellet.length_m / 2) << "\" density=\"" << Num(pellet.density_kg_m3) << "\" condim=\""
+    << physics.condim << "\" " << Category(kAwakeBit, kAwakeAffinity, kPelletGroup)
+    << " rgba=\"0.04 0.04 0.04 1\"/>\n"
+    << "    </default>\n"
+    << "  </default>\n"
+    << "  <worldbody>\n"
+    << "    <light name=\"top\" pos=\""
+    << Vec(boat.X_BaseBoat.translation() + Eigen::Vector3d(0, 0, 1.5))
+    << "\" dir=\"0 0 -1\" directional=\"false\"/>\n";
+
+  // The hall floor, below everything else: what falls beside the boat or the tube ends here.
+  const hw::Pose& X_BaseTube = tube.X_BaseTube;
+  const double tube_bottom_z = (X_BaseTube * Eigen::Vector3d(0, 0, -tube.length_m)).z();
+  const double floor_z = std::min(0.0, tube_bottom_z - kCollectorGap - kCollectorDepth - 0.01);
+  x << "    <geom name=\"floor\" type=\"plane\" size=\"3 3 0.1\" pos=\"0 0 " << Num(floor_z)
+    << "\" rgba=\"0.3 0.3 0.3 1\" " << FixedCategory() << "/>\n";
+
+  // The boat: floor and four walls of sheet metal, its frame at the centre of the interior floor.
+  const double t = boat.wall_thickness_m;
+  const double L = boat.interior_length_m;
+  const double W = boat.interior_width_m;
+  const double H = boat.wall_height_m;
+  x << "    <body name=\"boat\" " << PoseAttrs(boat.X_BaseBoat) << ">\n";
+  // What is seen (cameras, scanners, pictures) has the configured sheet thickness. What collides
+  // is at least 20 mm thick, growing outwards so the interior keeps its size: a pellet pressed
+  // 1.5 mm into a 3 mm box would be pushed out through its far side.
+  x << OpenBox("boat_", L, W, H, t, "0.62 0.64 0.66 1",
+               "contype=\"0\" conaffinity=\"0\" group=\"" + std::to_string(kFixedGroup) + "\"");
+  x << OpenBox("boat_collision_", L, W, H, std::max(t, 0.020), "0 0 0 0",
+               Category(kFixedBit, kFixedAffinity, kCollisionOnlyGroup));
+  x << Box("table", {0, 0, -t - 0.02}, {L / 2 + 0.15, W / 2 + 0.15, 0.02}, "0.35 0.3 0.25 1",
+           FixedCategory());
+  x << "    </body>\n";
+
+  // The guide tube: its frame at the centre of the mouth, z up the tube; a ring of staves (MuJoCo
+  // has no hollow cylinder) whose flat inner faces touch the configured bore. Below it the
+  // collector, an open box.
+  constexpr int kStaves = 16;
+  constexpr double kTubeWall = 0.003;
+  const double bore = tube.inner_diameter_m / 2;
+  const double half_width = (bore + kTubeWall) * std::tan(hw::kPi / kStaves);
+  x << "    <body name=\"tube\" " << PoseAttrs(X_BaseTube) << ">\n";
+  for (int k = 0; k < kStaves; ++k) {
+    const double phi = 2 * hw::kPi * k / kStaves;
+    const Eigen::Vector3d centre((bore + kTubeWall / 2) * std::cos(phi),
+                                 (bore + kTubeWall / 2) * std::sin(phi), -tube.length_m / 2);
+    const Eigen::Matrix3d R = Eigen::AngleAxisd(phi, Eigen::Vector3d::UnitZ()).toRotationMatrix();
+    x << "      <geom name=\"tube_stave_" << k << "\" type=\"box\" pos=\"" << Vec(centre)
+      << "\" quat=\"" << Quat(R) << "\" size=\"" << Num(kTubeWall / 2) << " " << Num(half_width)
+      << " " << Num(tube.length_m / 2) << "\" rgba=\"0.75 0.75 0.78 1\" " << FixedCategory()
+      << "/>\n";
+  }
+  x << "      <body name=\"collector\" pos=\"0 0 "
+    << Num(-tube.length_m - kCollectorGap - kCollectorDepth) << "\">\n";
+  x << OpenBox("collector_", 0.05, 0.05, kCollectorDepth, 0.003, "0.3 0.5 0.3 1", FixedCategory());
+  x << "      </body>\n";
+  x << "    </body>\n";
+
+  x << "    " << arm_bodies << "\n";
+
+  for (std::size_t i = 0; i < n; ++i) {
+    const std::string name = PelletName(static_cast<int>(i));
+    x << "    <body name=\"" << name << "\" " << PoseAttrs(X_BasePellets[i]) << ">\n"
+      << "      <freejoint name=\"" << name << "\"/>\n"
+      << "      <geom name=\"" << name << "\" class=\"pellet\"/>\n"
+      << "    </body>\n";
+  }
+  x << "  </worldbody>\n";
+  // Suction: one weld per pellet between the cup and the pellet, switched on when the cup seals
+  // on it (CellWorld sets the relative pose at that moment).
+  if (n > 0) {
+    x << "  <equality>\n";
+    for (std::size_t i = 0; i < n; ++i) {
+      const int id = static_cast<int>(i);
+      x << "    <weld name=\"" << SuctionWeldName(id) << "\" body1=\"" << kTcpBody << "\" body2=\""
+        << PelletName(id) << "\" active=\"false\" solref=\"" << Num(physics.contact_time_constant_s)
+        << " 1\"/>\n";
+    }
+    x << "  </equality>\n";
+  }
+  x << "</mujoco>\n";
+  return x.str();
+}
+
+}  // namespace binpick::twin
