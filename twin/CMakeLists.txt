@@ -5,7 +5,9 @@ add_library(binpick_twin
   src/arm_model.cpp
   src/cell_mjcf.cpp
   src/cell_world.cpp
+  src/motion.cpp
   src/mujoco_util.cpp
+  src/sim_robot.cpp
 )
 add_library(binpick::twin ALIAS binpick_twin)
 target_include_directories(binpick_twin PUBLIC $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>)
