@@ -7,16 +7,18 @@ add_library(binpick_twin
   src/cell_world.cpp
   src/motion.cpp
   src/mujoco_util.cpp
+  src/offscreen_renderer.cpp
   src/sim_robot.cpp
 )
 add_library(binpick::twin ALIAS binpick_twin)
 target_include_directories(binpick_twin PUBLIC $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>)
 find_package(PkgConfig REQUIRED)
 pkg_check_modules(TINYXML2 REQUIRED IMPORTED_TARGET tinyxml2)
+pkg_check_modules(OSMESA REQUIRED IMPORTED_TARGET osmesa)  # offscreen OpenGL for pictures
 find_path(LODEPNG_INCLUDE_DIR lodepng.h REQUIRED)
 find_library(LODEPNG_LIBRARY lodepng REQUIRED)
 target_include_directories(binpick_twin PRIVATE ${LODEPNG_INCLUDE_DIR})
 target_link_libraries(binpick_twin
   PUBLIC binpick::hw
-  PRIVATE binpick_flags mujoco::mujoco PkgConfig::TINYXML2 ${LODEPNG_LIBRARY})
+  PRIVATE binpick_flags mujoco::mujoco PkgConfig::TINYXML2 PkgConfig::OSMESA ${LODEPNG_LIBRARY})
 target_compile_definitions(binpick_twin PRIVATE BINPICK_SCENES_DIR="${BINPICK_SCENES_DIR}")

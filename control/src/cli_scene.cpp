@@ -98,7 +98,8 @@ int Scene(CliContext& ctx, const SceneOptions& o) {
   const nlohmann::json truth = TruthJson(world, truths, cfg, o);
   WriteText(out / "ground_truth.json", truth.dump(2) + "\n");
   WriteText(out / "scene.xml", world.Mjcf());
-  world.WriteTopViewPng(out / "overview.png");
+  world.WriteOverviewPng(out / "overview.png");
+  world.WriteTopViewPng(out / "classes.png");
 
   int counts[3] = {0, 0, 0};
   int outside = 0;
@@ -117,7 +118,8 @@ int Scene(CliContext& ctx, const SceneOptions& o) {
                 counts[static_cast<int>(twin::PelletClass::kLying)],
                 counts[static_cast<int>(twin::PelletClass::kSlanted)], half_visible, outside);
   ctx.out << summary << "wrote " << (out / "ground_truth.json").string() << ", "
-          << (out / "overview.png").string() << ", " << (out / "scene.xml").string() << "\n";
+          << (out / "overview.png").string() << ", " << (out / "classes.png").string() << ", "
+          << (out / "scene.xml").string() << "\n";
   if (!world.Settled()) {
     ctx.err << "warning: the pile did not settle within " << pile.max_settle_time_s
             << " s simulated (fastest pellet " << world.MaxPelletSpeed() * 1e3

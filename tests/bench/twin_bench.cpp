@@ -1,11 +1,13 @@
 // How fast the twin makes a boat: generate and settle a 100-pellet, 3-layer pile (issue target:
-// under 10 s wall), and how fast a settled pile simulates (real-time factor).
+// under 10 s wall), and how fast the twin runs with the arm moving over a settled pile
+// (real-time factor; target at least 10x), with the pile asleep and, as the baseline, awake.
 #include <chrono>
 
 #include <benchmark/benchmark.h>
 
 #include <binpick/hw/cell_config.hpp>
 #include <binpick/twin/cell_world.hpp>
+#include <binpick/twin/sim_robot.hpp>
 
 #include "bench_util.hpp"
 
@@ -43,6 +45,51 @@ void BM_SettledPileOneSecond(benchmark::State& state) {
   for (auto _ : state) world.Step(1.0);
 }
 BENCHMARK(BM_SettledPileOneSecond)->Unit(benchmark::kMillisecond)->Iterations(1);
+
+// The arm over a settled 100-pellet pile: to the camera pose, then a scan sweep along the boat
+// 60 mm above its floor at the configured scan speed, and back. The time is wall time per
+// iteration; sim_s is the simulated time it covered, rtf their ratio.
+void ArmOverPile(benchmark::State& state, bool sleep) {
+  twin::PileOptions options;
+  options.pellets = 100;
+  options.layers = 3;
+  options.seed = 1;
+  twin::PhysicsOptions physics;
+  physics.sleep = sleep;
+  twin::CellWorld world = twin::CellWorld::DropPile(Config(), options, physics);
+  twin::SimulatedRobot robot(Config(), world);
+  robot.Configure();
+  robot.Activate();
+  const hw::Pose& X_BaseBoat = Config().boat.X_BaseBoat;
+  hw::ScanCommand scan;
+  scan.X_BaseTcp_start = X_BaseBoat * hw::FromKuka({-150, 0, 110, 0, 0, 180});
+  scan.length_m = 0.30;
+  scan.speed_mps = Config().robot.speeds.scan_speed_mps;
+  const std::chrono::milliseconds timeout(60000);
+  double simulated_s = 0.0;
+  double wall_s = 0.0;
+  for (auto _ : state) {
+    const double t0 = world.Time();
+    const auto w0 = std::chrono::steady_clock::now();
+    for (const hw::RobotCommand& command :
+         {hw::RobotCommand(hw::CameraPoseCommand{Config().robot.X_BaseTcp_camera_home}),
+          hw::RobotCommand(scan),
+          hw::RobotCommand(hw::CameraPoseCommand{Config().robot.X_BaseTcp_camera_home})}) {
+      const hw::CommandResult r = robot.Execute(command, timeout);
+      if (!r.Ok()) state.SkipWithError(r.detail.c_str());
+    }
+    wall_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - w0).count();
+    simulated_s = world.Time() - t0;
+  }
+  state.counters["sim_s"] = simulated_s;
+  state.counters["rtf"] = simulated_s / wall_s;
+}
+
+void BM_ArmOverSleepingPile(benchmark::State& state) { ArmOverPile(state, true); }
+void BM_ArmOverAwakePile(benchmark::State& state) { ArmOverPile(state, false); }
+BENCHMARK(BM_ArmOverSleepingPile)->Unit(benchmark::kMillisecond)->Iterations(1);
+BENCHMARK(BM_ArmOverAwakePile)->Unit(benchmark::kMillisecond)->Iterations(1);
+const RatioOf kSleepingVsAwake("BM_ArmOverSleepingPile", "BM_ArmOverAwakePile");
 
 }  // namespace
 }  // namespace binpick::bench

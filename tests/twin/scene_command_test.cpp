@@ -43,16 +43,20 @@ TEST(SceneCommand, WritesGroundTruthPictureAndScene) {
     EXPECT_TRUE(p["inside_boat"].get<bool>());
   }
   EXPECT_TRUE(truth["settled"].get<bool>());
-  // The picture is a PNG of the boat (276 x 156 mm outside) at 0.5 mm per pixel.
-  std::ifstream png(out / "overview.png", std::ios::binary);
-  unsigned char header[24] = {};
-  png.read(reinterpret_cast<char*>(header), sizeof header);
-  EXPECT_EQ(std::string(reinterpret_cast<char*>(header) + 1, 3), "PNG");
-  auto be32 = [&](int at) {
-    return (header[at] << 24) | (header[at + 1] << 16) | (header[at + 2] << 8) | header[at + 3];
+  // The pictures: the rendered overview (1280 x 960), and the class map of the boat
+  // (276 x 156 mm outside) at 0.5 mm per pixel.
+  auto png_size = [&](const char* name) {
+    std::ifstream png(out / name, std::ios::binary);
+    unsigned char header[24] = {};
+    png.read(reinterpret_cast<char*>(header), sizeof header);
+    EXPECT_EQ(std::string(reinterpret_cast<char*>(header) + 1, 3), "PNG") << name;
+    auto be32 = [&](int at) {
+      return (header[at] << 24) | (header[at + 1] << 16) | (header[at + 2] << 8) | header[at + 3];
+    };
+    return std::pair<int, int>(be32(16), be32(20));
   };
-  EXPECT_EQ(be32(16), 552);  // width, px
-  EXPECT_EQ(be32(20), 312);  // height, px
+  EXPECT_EQ(png_size("overview.png"), std::pair(1280, 960));
+  EXPECT_EQ(png_size("classes.png"), std::pair(552, 312));
   // The scene is the settled pile: the pellets are where the ground truth says.
   std::ifstream xml(out / "scene.xml");
   const std::string scene((std::istreambuf_iterator<char>(xml)), std::istreambuf_iterator<char>());

@@ -207,7 +207,13 @@ std::string BuildCellMjcf(const hw::CellConfig& config, const std::vector<hw::Po
     // MuJoCo 2.2 preallocates contacts and constraint rows (and a dense njmax x njmax matrix):
     // size them for the pile, not for the worst case.
     << "  <size nconmax=\"" << contacts << "\" njmax=\""
-    << static_cast<std::size_t>(physics.condim) * contacts << "\"/>\n"
+    << static_cast<std::size_t>(physics.condim) * contacts
+    << "\"/>\n"
+    // Pictures: the offscreen buffer is sized by the renderer; soft light, visible shadows.
+    << "  <visual>\n"
+    << "    <headlight ambient=\"0.35 0.35 0.35\" diffuse=\"0.5 0.5 0.5\"/>\n"
+    << "    <quality shadowsize=\"4096\"/>\n"
+    << "  </visual>\n"
     << "  <default>\n"
     << "    <geom solref=\"" << Num(physics.contact_time_constant_s) << " 1\" friction=\""
     << Num(physics.sliding_friction) << " " << Num(physics.torsional_friction) << " "

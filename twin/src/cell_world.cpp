@@ -16,6 +16,7 @@
 
 #include "cell_layout.hpp"
 #include "mujoco_util.hpp"
+#include "offscreen_renderer.hpp"
 
 namespace binpick::twin {
 
@@ -853,6 +854,35 @@ void CellWorld::WriteTopViewPng(const std::filesystem::path& file, double pixel_
   }
   const unsigned error = lodepng_encode24_file(
       file.c_str(), rgb.data(), static_cast<unsigned>(width), static_cast<unsigned>(height));
+  if (error != 0) {
+    throw Error("twin: cannot write the picture '" + file.string() +
+                "': " + lodepng_error_text(error));
+  }
+}
+
+void CellWorld::WriteOverviewPng(const std::filesystem::path& file, int width_px,
+                                 int height_px) const {
+  mjModel* m = impl_->model.get();
+  internal::OffscreenRenderer renderer(m, width_px, height_px);
+  mjvCamera camera;
+  mjv_defaultCamera(&camera);
+  camera.type = mjCAMERA_FREE;
+  const Eigen::Vector3d boat = impl_->config.boat.X_BaseBoat.translation();
+  for (int k = 0; k < 3; ++k) camera.lookat[k] = boat[k];
+  camera.lookat[2] += 0.02;
+  camera.distance = 0.75;
+  camera.azimuth = 200;
+  camera.elevation = -55;
+  mjvOption option;
+  mjv_defaultOption(&option);
+  for (int g = 0; g < mjNGROUP; ++g) option.geomgroup[g] = 1;
+  option.geomgroup[kCollisionOnlyGroup] = 0;
+  // mjv_updateScene reads the data but changes nothing in it.
+  const internal::RgbImage image =
+      renderer.Render(m, const_cast<mjData*>(impl_->data.get()), camera, option);
+  const unsigned error =
+      lodepng_encode24_file(file.c_str(), image.rgb.data(), static_cast<unsigned>(image.width),
+                            static_cast<unsigned>(image.height));
   if (error != 0) {
     throw Error("twin: cannot write the picture '" + file.string() +
                 "': " + lodepng_error_text(error));

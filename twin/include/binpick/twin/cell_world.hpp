@@ -221,6 +221,12 @@ class CellWorld {
   /// Written as an RGB PNG; throws binpick::Error when the file cannot be written.
   void WriteTopViewPng(const std::filesystem::path& file, double pixel_m = 0.0005) const;
 
+  /// A rendered picture of the boat and what is around it (MuJoCo's renderer on OSMesa: no
+  /// display or GPU needed), seen obliquely from above the tube's side; pellets in their own
+  /// matte black. Written as an RGB PNG; throws binpick::Error when rendering or writing fails.
+  void WriteOverviewPng(const std::filesystem::path& file, int width_px = 1280,
+                        int height_px = 960) const;
+
   /// The MJCF of the world as it is now (pellets where they lie, at rest), for inspection and
   /// for writing next to the ground truth.
   std::string Mjcf() const;

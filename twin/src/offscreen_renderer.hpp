@@ -1,0 +1,36 @@
+// MuJoCo's OpenGL renderer on an OSMesa context: pictures without a display or a GPU.
+#pragma once
+
+#include <memory>
+#include <vector>
+
+#include <mujoco/mujoco.h>
+
+namespace binpick::twin::internal {
+
+/// An RGB picture, rows top to bottom.
+struct RgbImage {
+  int width = 0;
+  int height = 0;
+  std::vector<unsigned char> rgb;  // width * height * 3
+};
+
+/// Renders one model's scenes offscreen. Owns an OSMesa context and MuJoCo's GPU-side context;
+/// makes its context current on the calling thread for each call. Not thread-safe.
+class OffscreenRenderer {
+ public:
+  /// Throws binpick::Error when OSMesa or MuJoCo cannot make a context of that size.
+  OffscreenRenderer(const mjModel* model, int width, int height);
+  ~OffscreenRenderer();
+  OffscreenRenderer(const OffscreenRenderer&) = delete;
+  OffscreenRenderer& operator=(const OffscreenRenderer&) = delete;
+
+  /// The scene as the camera sees it; `option` chooses what is drawn (geom groups).
+  RgbImage Render(const mjModel* model, mjData* data, mjvCamera& camera, const mjvOption& option);
+
+ private:
+  struct Impl;
+  std::unique_ptr<Impl> impl_;
+};
+
+}  // namespace binpick::twin::internal
