@@ -1,6 +1,6 @@
-# binpick::twin — the MuJoCo digital twin. So far: the KR 5 arc's MuJoCo model, checked against
-# binpick::hw's kinematics, and the cell world with seeded pellet piles. The arm in the world, the
-# sensors and the virtual controller build on it.
+# binpick::twin — the MuJoCo digital twin: the KR 5 arc's model, the cell world generated from the
+# configuration (arm, tool, boat, tube, pellet piles, suction), the simulated robot, and pictures
+# rendered on OSMesa. The sensors and the virtual controller build on it.
 add_library(binpick_twin
   src/arm_model.cpp
   src/cell_mjcf.cpp
@@ -20,5 +20,5 @@ find_library(LODEPNG_LIBRARY lodepng REQUIRED)
 target_include_directories(binpick_twin PRIVATE ${LODEPNG_INCLUDE_DIR})
 target_link_libraries(binpick_twin
   PUBLIC binpick::hw
-  PRIVATE binpick_flags mujoco::mujoco PkgConfig::TINYXML2 PkgConfig::OSMESA ${LODEPNG_LIBRARY})
+  PRIVATE binpick_flags mujoco::mujoco spdlog::spdlog PkgConfig::TINYXML2 PkgConfig::OSMESA ${LODEPNG_LIBRARY})
 target_compile_definitions(binpick_twin PRIVATE BINPICK_SCENES_DIR="${BINPICK_SCENES_DIR}")

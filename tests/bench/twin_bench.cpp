@@ -89,7 +89,8 @@ void BM_ArmOverSleepingPile(benchmark::State& state) { ArmOverPile(state, true);
 void BM_ArmOverAwakePile(benchmark::State& state) { ArmOverPile(state, false); }
 BENCHMARK(BM_ArmOverSleepingPile)->Unit(benchmark::kMillisecond)->Iterations(1);
 BENCHMARK(BM_ArmOverAwakePile)->Unit(benchmark::kMillisecond)->Iterations(1);
-const RatioOf kSleepingVsAwake("BM_ArmOverSleepingPile", "BM_ArmOverAwakePile");
+const RatioOf kSleepingVsAwake("BM_ArmOverSleepingPile/iterations:1",
+                               "BM_ArmOverAwakePile/iterations:1");
 
 }  // namespace
 }  // namespace binpick::bench

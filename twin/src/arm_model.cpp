@@ -33,6 +33,7 @@ struct ArmModel::Impl {
 };
 
 ArmModel::ArmModel(const std::filesystem::path& mjcf) : impl_(std::make_unique<Impl>()) {
+  internal::RouteMujocoMessages();
   std::array<char, 1024> error{};
   impl_->model.reset(
       mj_loadXML(mjcf.c_str(), nullptr, error.data(), static_cast<int>(error.size())));

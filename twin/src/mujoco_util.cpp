@@ -3,11 +3,22 @@
 #include <array>
 #include <cstring>
 
+#include <spdlog/spdlog.h>
+
 #include <binpick/hw/errors.hpp>
 
 namespace binpick::twin::internal {
 
+namespace {
+// MuJoCo prints warnings to stdout and appends them to MUJOCO_LOG.TXT in the working folder:
+// into binpick's log instead. (The count in mjData.warning is what the twin checks.)
+void LogWarning(const char* message) { spdlog::warn("mujoco: {}", message); }
+}  // namespace
+
+void RouteMujocoMessages() { mju_user_warning = LogWarning; }
+
 ModelPtr LoadMjcfText(const std::string& xml, const std::string& what) {
+  RouteMujocoMessages();
   // MuJoCo 2.2 compiles from a file name; an in-memory virtual file system holds the text.
   auto vfs = std::make_unique<mjVFS>();
   mj_defaultVFS(vfs.get());

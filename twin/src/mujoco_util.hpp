@@ -17,6 +17,9 @@ struct DataDeleter {
 using ModelPtr = std::unique_ptr<mjModel, ModelDeleter>;
 using DataPtr = std::unique_ptr<mjData, DataDeleter>;
 
+/// Sends MuJoCo's warnings to binpick's log (spdlog) instead of stdout and MUJOCO_LOG.TXT.
+void RouteMujocoMessages();
+
 /// Compiles MJCF text (files it includes are read from disk). Throws binpick::Error with
 /// MuJoCo's message, naming `what`.
 ModelPtr LoadMjcfText(const std::string& xml, const std::string& what);
