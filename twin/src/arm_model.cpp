@@ -13,16 +13,6 @@
 
 namespace binpick::twin {
 
-namespace {
-
-hw::Pose PoseFrom(const mjtNum* pos, const mjtNum* mat) {
-  Eigen::Matrix3d R;
-  R << mat[0], mat[1], mat[2], mat[3], mat[4], mat[5], mat[6], mat[7], mat[8];  // row-major
-  return hw::MakePose(Eigen::Vector3d(pos[0], pos[1], pos[2]), R);
-}
-
-}  // namespace
-
 struct ArmModel::Impl {
   internal::ModelPtr model;
   internal::DataPtr data;
@@ -76,8 +66,8 @@ hw::Pose ArmModel::FlangePose(const hw::Joints& q) {
   mj_kinematics(m, d);
   const int b = impl_->base_body;
   const int s = impl_->flange_site;
-  const hw::Pose X_WorldBase = PoseFrom(d->xpos + 3 * b, d->xmat + 9 * b);
-  const hw::Pose X_WorldFlange = PoseFrom(d->site_xpos + 3 * s, d->site_xmat + 9 * s);
+  const hw::Pose X_WorldBase = internal::PoseFrom(d->xpos + 3 * b, d->xmat + 9 * b);
+  const hw::Pose X_WorldFlange = internal::PoseFrom(d->site_xpos + 3 * s, d->site_xmat + 9 * s);
   return X_WorldBase.inverse() * X_WorldFlange;
 }
 

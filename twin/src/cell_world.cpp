@@ -29,12 +29,6 @@ double PelletHalfDiagonal(const hw::PelletConfig& p) {
   return 0.5 * std::hypot(p.diameter_m, p.length_m);
 }
 
-hw::Pose PoseOf(const mjtNum* pos, const mjtNum* mat) {
-  Eigen::Matrix3d R;
-  R << mat[0], mat[1], mat[2], mat[3], mat[4], mat[5], mat[6], mat[7], mat[8];  // row-major
-  return hw::MakePose(Eigen::Vector3d(pos[0], pos[1], pos[2]), R);
-}
-
 // Distance from point p to the segment a-b.
 double SegmentDistance(const Eigen::Vector3d& p, const Eigen::Vector3d& a,
                        const Eigen::Vector3d& b) {
@@ -112,11 +106,9 @@ struct CellWorld::Impl {
   internal::ModelPtr model;
   internal::DataPtr data;
   std::vector<Pellet> pellets;
-  std::vector<int> pellet_of_body;  // body id -> pellet index or -1
   std::array<int, hw::kNumJoints> arm_qpos{};
   std::array<int, hw::kNumJoints> arm_dof{};
   hw::Joints arm_q = hw::Joints::Zero();
-  int base_body = -1;
   int flange_body = -1;
   int tcp_body = -1;
   int cup_geom = -1;
@@ -299,7 +291,7 @@ void CellWorld::Impl::UpdateSuction() {
 
 void CellWorld::Impl::TrySeal() {
   const mjData* d = data.get();
-  const hw::Pose X_BaseTcp = PoseOf(d->xpos + 3 * tcp_body, d->xmat + 9 * tcp_body);
+  const hw::Pose X_BaseTcp = PoseFrom(d->xpos + 3 * tcp_body, d->xmat + 9 * tcp_body);
   const Eigen::Vector3d tip = X_BaseTcp.translation();
   const Eigen::Vector3d cup_axis = X_BaseTcp.linear().col(2);  // out of the cup
   const SuctionOptions& s = physics.suction;
@@ -309,7 +301,7 @@ void CellWorld::Impl::TrySeal() {
   const double cos_max = std::cos(s.max_angle_rad);
   for (std::size_t i = 0; i < pellets.size(); ++i) {
     Pellet& p = pellets[i];
-    const hw::Pose X_BasePellet = PoseOf(d->xpos + 3 * p.body, d->xmat + 9 * p.body);
+    const hw::Pose X_BasePellet = PoseFrom(d->xpos + 3 * p.body, d->xmat + 9 * p.body);
     if ((X_BasePellet.translation() - tip).norm() > PelletHalfDiagonal(config.pellet) + 0.005)
       continue;
     const Eigen::Vector3d tip_P = X_BasePellet.inverse() * tip;
@@ -368,7 +360,7 @@ void CellWorld::Impl::CheckHold() {
     }
     ++row;
   }
-  const Eigen::Matrix3d R = PoseOf(d->xpos + 3 * tcp_body, d->xmat + 9 * tcp_body).linear();
+  const Eigen::Matrix3d R = PoseFrom(d->xpos + 3 * tcp_body, d->xmat + 9 * tcp_body).linear();
   const Eigen::Vector3d axis = R.col(2);
   const SuctionOptions& s = physics.suction;
   const double r_cup = config.gripper.cup_diameter_m / 2;
@@ -421,6 +413,9 @@ void CellWorld::Impl::UpdateSleep(bool check_rest) {
   const double robot_reach = 0.5 * config.pellet.diameter_m + physics.wake_distance_m;
   for (std::size_t i = 0; i < pellets.size(); ++i) {
     Pellet& p = pellets[i];
+    // The robot's distance decides something every step for a sleeping pellet, and only at a
+    // check for an awake one.
+    if (!p.asleep && !(check_rest && p.calm_checks >= calm_checks_to_sleep)) continue;
     const Eigen::Vector3d c = Centre(p);
     const bool robot_near = RobotDistance(c) < PelletHalfDiagonal(config.pellet) + robot_reach;
     if (p.asleep) {
@@ -428,7 +423,7 @@ void CellWorld::Impl::UpdateSleep(bool check_rest) {
       for (std::size_t k = 0; !wake && k < moving.size(); ++k)
         wake = (moving[k] - c).squaredNorm() < reach * reach;
       if (wake) Wake(p);
-    } else if (check_rest && !robot_near && p.calm_checks >= calm_checks_to_sleep) {
+    } else if (!robot_near) {
       Sleep(p);
     }
   }
@@ -451,7 +446,6 @@ CellWorld::CellWorld(const hw::CellConfig& config, const std::vector<hw::Pose>& 
     return id;
   };
   w.check_every = std::max(1, static_cast<int>(std::lround(0.01 / physics.timestep_s)));
-  w.pellet_of_body.assign(static_cast<std::size_t>(m->nbody), -1);
   for (std::size_t i = 0; i < X_BasePellets.size(); ++i) {
     const std::string name = PelletName(static_cast<int>(i));
     Impl::Pellet p;
@@ -465,10 +459,8 @@ CellWorld::CellWorld(const hw::CellConfig& config, const std::vector<hw::Pose>& 
     std::copy_n(m->body_inertia + 3 * p.body, 3, p.inertia.begin());
     std::copy_n(m->body_invweight0 + 2 * p.body, 2, p.body_invweight.begin());
     std::copy_n(m->dof_invweight0 + p.dof, 6, p.dof_invweight.begin());
-    w.pellet_of_body[static_cast<std::size_t>(p.body)] = static_cast<int>(i);
     w.pellets.push_back(p);
   }
-  w.base_body = need(mjOBJ_BODY, "kr5_base");
   w.flange_body = need(mjOBJ_BODY, "flange");
   w.tcp_body = need(mjOBJ_BODY, kTcpBody);
   w.cup_geom = need(mjOBJ_GEOM, kCupGeom);
@@ -632,13 +624,13 @@ hw::Joints CellWorld::ArmJoints() const { return impl_->arm_q; }
 hw::Pose CellWorld::FlangePose() const {
   const mjData* d = impl_->data.get();
   const int b = impl_->flange_body;
-  return PoseOf(d->xpos + 3 * b, d->xmat + 9 * b);
+  return PoseFrom(d->xpos + 3 * b, d->xmat + 9 * b);
 }
 
 hw::Pose CellWorld::TcpPose() const {
   const mjData* d = impl_->data.get();
   const int b = impl_->tcp_body;
-  return PoseOf(d->xpos + 3 * b, d->xmat + 9 * b);
+  return PoseFrom(d->xpos + 3 * b, d->xmat + 9 * b);
 }
 
 std::vector<Collision> CellWorld::TakeCollisions() { return std::exchange(impl_->collisions, {}); }
@@ -708,7 +700,7 @@ hw::Pose CellWorld::PelletPose(int id) const {
                 std::to_string(PelletCount()) + ")");
   }
   const int b = impl_->pellets[static_cast<std::size_t>(id)].body;
-  return PoseOf(impl_->data->xpos + 3 * b, impl_->data->xmat + 9 * b);
+  return PoseFrom(impl_->data->xpos + 3 * b, impl_->data->xmat + 9 * b);
 }
 
 double CellWorld::MaxPelletSpeed() const {
