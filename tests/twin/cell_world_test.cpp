@@ -75,19 +75,46 @@ TEST(CellWorld, TheSameSeedGivesTheSamePile) {
   EXPECT_GT((a.PelletPose(0).translation() - c.PelletPose(0).translation()).norm(), 1e-3);
 }
 
-TEST(CellWorld, AHundredPelletPileSettlesInTheBoat) {
+// The boat is where the configuration says, turned too: the pile is dropped in its frame and
+// its walls hold it there.
+TEST(CellWorld, APileStaysInABoatTurnedAndMoved) {
+  hw::CellConfig config = Config();
+  config.boat.X_BaseBoat =
+      config.boat.X_BaseBoat * hw::FromKuka({40.0, -30.0, 0.0, 35.0, 0.0, 0.0});
+  PileOptions options;
+  options.pellets = 40;
+  options.layers = 2;
+  options.seed = 3;
+  const CellWorld world = CellWorld::DropPile(config, options, Awake());
+  EXPECT_TRUE(world.Settled());
+  const Eigen::Vector2d half(config.boat.interior_length_m / 2, config.boat.interior_width_m / 2);
+  for (const PelletTruth& t : world.Truth()) {
+    EXPECT_TRUE(t.inside_boat) << t.id;
+    // In the turned boat's own frame, every centre is within the interior.
+    const Eigen::Vector3d p_Boat = config.boat.X_BaseBoat.inverse() * t.X_BasePellet.translation();
+    EXPECT_LT(std::abs(p_Boat.x()), half.x()) << t.id;
+    EXPECT_LT(std::abs(p_Boat.y()), half.y()) << t.id;
+    EXPECT_GT(p_Boat.z(), 0.0) << t.id;
+  }
+}
+
+class HundredPelletPile : public ::testing::TestWithParam<std::uint64_t> {};
+
+// Seed 1 is the demo's; 5 and 8 were the slowest to settle of seeds 1..10.
+INSTANTIATE_TEST_SUITE_P(Seeds, HundredPelletPile, ::testing::Values(1u, 5u, 8u));
+
+TEST_P(HundredPelletPile, SettlesInTheBoatWithinThreeSeconds) {
   PileOptions options;
   options.pellets = 100;
   options.layers = 3;
-  options.seed = 1;
+  options.seed = GetParam();
   // Awake: "settled" is then the physics' own, not sleep holding pellets still.
   CellWorld world = CellWorld::DropPile(Config(), options, Awake());
-  // Settled: every pellet slower than 1 mm/s for 0.3 s, within the 5 s allowed. (The issue's
-  // target is 3 s; across seeds 1..10 the pile settles within 3 s for 8 of 10 - this seed takes
-  // about 3.6 s. Measured, not asserted here: see the closing note of issue 3.)
+  // Settled: every pellet slower than 1 mm/s for 0.3 s (the 0.3 s included), within 3 s.
   EXPECT_TRUE(world.Settled());
-  EXPECT_LT(world.SettleTime(), options.max_settle_time_s);
-  std::printf("100-pellet pile, seed 1: settled after %.2f s simulated\n", world.SettleTime());
+  EXPECT_LT(world.SettleTime(), 3.0);
+  std::printf("100-pellet pile, seed %d: settled after %.2f s simulated\n",
+              static_cast<int>(options.seed), world.SettleTime());
   const SimulationHealth health = world.Health();
   EXPECT_EQ(health.warnings, 0);
   EXPECT_LT(health.max_contacts, health.contact_capacity);

@@ -1,5 +1,6 @@
 // The simulated robot, suction and tube in the cell world: known targets, known answers.
 #include <cmath>
+#include <ostream>
 #include <random>
 
 #include <gtest/gtest.h>
@@ -268,6 +269,9 @@ struct TubeDrop {
   double tilt_deg;
   PelletLocation expected;
 };
+void PrintTo(const TubeDrop& d, std::ostream* os) {
+  *os << d.offset_mm << " mm off the axis, tilted " << d.tilt_deg << " deg";
+}
 
 class TubeRelease : public ::testing::TestWithParam<TubeDrop> {};
 
@@ -289,9 +293,13 @@ INSTANTIATE_TEST_SUITE_P(
     Tube, TubeRelease,
     ::testing::Values(TubeDrop{0, 0, PelletLocation::kCollector},  // coaxial: falls through
                       TubeDrop{0.3, 1, PelletLocation::kCollector},
-                      TubeDrop{10, 0, PelletLocation::kLost},    // on the rim: off it
-                      TubeDrop{4, 0, PelletLocation::kLost},     // lands on the rim
-                      TubeDrop{0, 40, PelletLocation::kLost}));  // tilted: jams or falls off
+                      TubeDrop{10, 0, PelletLocation::kLost},   // on the rim: off it
+                      TubeDrop{4, 0, PelletLocation::kLost},    // lands on the rim
+                      TubeDrop{0, 40, PelletLocation::kLost}),  // tilted: jams or falls off
+    [](const ::testing::TestParamInfo<TubeDrop>& drop) {
+      return "offset" + std::to_string(static_cast<int>(drop.param.offset_mm * 10)) +
+             "tenthmm_tilt" + std::to_string(static_cast<int>(drop.param.tilt_deg)) + "deg";
+    });
 
 TEST(SimulatedRobot, PicksAndDropsAPelletIntoTheCollector) {
   const double h = Config().pellet.length_m / 2 * 1e3;

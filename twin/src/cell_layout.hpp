@@ -2,9 +2,30 @@
 // geom groups and names. Private to the twin.
 #pragma once
 
+#include <cstddef>
+#include <filesystem>
 #include <string>
+#include <vector>
+
+#include <binpick/twin/cell_world.hpp>
 
 namespace binpick::twin::internal {
+
+// MuJoCo 2.2 preallocates its contacts, constraint rows and scratch stack in mjData, sized by
+// the model. Its automatic stack (about 6 njmax^2 numbers, 1.8 GB for 100 pellets) and the
+// dense njmax^2 matrix cost seconds of page faults per model: the sizes follow the pile.
+struct SolverSizes {
+  std::size_t contacts = 0;  // nconmax
+  std::size_t rows = 0;      // njmax
+  std::size_t stack = 0;     // nstack, mjtNums
+};
+SolverSizes SolverSizesFor(std::size_t pellets, const PhysicsOptions& physics);
+
+// BuildCellMjcf with given sizes. CellWorld compiles with small ones (the compiler's own
+// mjData is then small) and sets the real ones on the model before it makes its data.
+std::string BuildCellMjcf(const hw::CellConfig& config, const std::vector<hw::Pose>& X_BasePellets,
+                          const PhysicsOptions& physics, const std::filesystem::path& arm_mjcf,
+                          const SolverSizes& sizes);
 
 // Collision categories. MuJoCo makes a contact between two geoms when (contype1 & conaffinity2)
 // or (contype2 & conaffinity1) is non-zero: each category's contype is its own bit and its

@@ -185,12 +185,29 @@ std::pair<std::string, std::string> ArmParts(const hw::CellConfig& config,
 
 std::string BuildCellMjcf(const hw::CellConfig& config, const std::vector<hw::Pose>& X_BasePellets,
                           const PhysicsOptions& physics, const std::filesystem::path& arm_mjcf) {
+  return internal::BuildCellMjcf(config, X_BasePellets, physics, arm_mjcf,
+                                 internal::SolverSizesFor(X_BasePellets.size(), physics));
+}
+
+internal::SolverSizes internal::SolverSizesFor(std::size_t pellets, const PhysicsOptions& physics) {
+  SolverSizes s;
+  s.contacts = 200 + static_cast<std::size_t>(physics.contacts_per_pellet) * pellets;
+  s.rows = static_cast<std::size_t>(physics.condim) * s.contacts;
+  // The solver was measured to use 4 x rows x dofs (a free joint per pellet, six arm joints).
+  s.stack = 5 * s.rows * 6 * (pellets + 1) + 1'000'000;
+  return s;
+}
+
+std::string internal::BuildCellMjcf(const hw::CellConfig& config,
+                                    const std::vector<hw::Pose>& X_BasePellets,
+                                    const PhysicsOptions& physics,
+                                    const std::filesystem::path& arm_mjcf,
+                                    const SolverSizes& sizes) {
   const hw::BoatConfig& boat = config.boat;
   const hw::PelletConfig& pellet = config.pellet;
   const hw::TubeConfig& tube = config.tube;
   const auto [arm_defaults, arm_bodies] = ArmParts(config, arm_mjcf);
   const std::size_t n = X_BasePellets.size();
-  const std::size_t contacts = 200 + static_cast<std::size_t>(physics.contacts_per_pellet) * n;
 
   std::ostringstream x;
   x << "<mujoco model=\"binpick_cell\">\n"
@@ -200,14 +217,12 @@ std::string BuildCellMjcf(const hw::CellConfig& config, const std::vector<hw::Po
     // multiccd: several contact points between convex shapes, so that a pellet can stand on
     // another one (MuJoCo's single-point convex contact topples it).
     << "  <option timestep=\"" << Num(physics.timestep_s)
-    << "\" integrator=\"Euler\" cone=\"elliptic\" noslip_iterations=\"" << physics.noslip_iterations
-    << "\">\n"
+    << "\" integrator=\"Euler\" cone=\"elliptic\" impratio=\"" << Num(physics.impratio)
+    << "\" noslip_iterations=\"" << physics.noslip_iterations << "\">\n"
     << "    <flag multiccd=\"enable\"/>\n"
     << "  </option>\n"
-    // MuJoCo 2.2 preallocates contacts and constraint rows (and a dense njmax x njmax matrix):
-    // size them for the pile, not for the worst case.
-    << "  <size nconmax=\"" << contacts << "\" njmax=\""
-    << static_cast<std::size_t>(physics.condim) * contacts
+    << "  <size nconmax=\"" << sizes.contacts << "\" njmax=\"" << sizes.rows << "\" nstack=\""
+    << sizes.stack
     << "\"/>\n"
     // Pictures: the offscreen buffer is sized by the renderer; soft light, visible shadows.
     << "  <visual>\n"

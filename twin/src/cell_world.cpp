@@ -435,8 +435,18 @@ CellWorld::CellWorld(const hw::CellConfig& config, const std::vector<hw::Pose>& 
   Impl& w = *impl_;
   w.config = config;
   w.physics = physics;
-  w.model = internal::LoadMjcfText(
-      BuildCellMjcf(config, X_BasePellets, physics, ArmModel::DefaultModelPath()), "cell");
+  const internal::SolverSizes sizes = internal::SolverSizesFor(X_BasePellets.size(), physics);
+  PhysicsOptions few_contacts = physics;
+  few_contacts.contacts_per_pellet = 1;
+  const internal::SolverSizes compile_sizes =
+      internal::SolverSizesFor(X_BasePellets.size(), few_contacts);
+  w.model =
+      internal::LoadMjcfText(internal::BuildCellMjcf(config, X_BasePellets, physics,
+                                                     ArmModel::DefaultModelPath(), compile_sizes),
+                             "cell");
+  w.model->nconmax = static_cast<int>(sizes.contacts);
+  w.model->njmax = static_cast<int>(sizes.rows);
+  w.model->nstack = static_cast<int>(sizes.stack);
   w.data.reset(mj_makeData(w.model.get()));
   if (!w.data) throw Error("twin: MuJoCo could not allocate the cell's simulation data");
   mjModel* m = w.model.get();
@@ -685,6 +695,8 @@ SimulationHealth CellWorld::Health() const {
   h.contact_capacity = impl_->model->nconmax;
   h.max_constraint_rows = d->maxuse_efc;
   h.constraint_rows_capacity = impl_->model->njmax;
+  h.max_stack_use = d->maxuse_stack;
+  h.stack_capacity = impl_->model->nstack;
   return h;
 }
 

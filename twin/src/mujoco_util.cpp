@@ -1,9 +1,12 @@
 #include "mujoco_util.hpp"
 
 #include <array>
+#include <cstdlib>
 #include <cstring>
+#include <mutex>
 
 #include <spdlog/spdlog.h>
+#include <sys/mman.h>
 
 #include <binpick/hw/errors.hpp>
 
@@ -13,9 +16,33 @@ namespace {
 // MuJoCo prints warnings to stdout and appends them to MUJOCO_LOG.TXT in the working folder:
 // into binpick's log instead. (The count in mjData.warning is what the twin checks.)
 void LogWarning(const char* message) { spdlog::warn("mujoco: {}", message); }
+
+// mjData is one block of hundreds of MB for a full boat (constraint rows squared), zeroed when
+// it is made. In 4 KiB pages that zeroing was 1.9 s of page faults on this project's machines:
+// large blocks are asked for in transparent huge pages. Both kinds of block are std::free-able,
+// as MuJoCo's own are, so blocks from before this was installed are freed alike.
+void* Allocate(std::size_t size) {
+  constexpr std::size_t kHuge = std::size_t{2} << 20;
+  if (size >= 4 * kHuge) {
+    const std::size_t rounded = (size + kHuge - 1) / kHuge * kHuge;
+    void* p = std::aligned_alloc(kHuge, rounded);
+    if (p) madvise(p, rounded, MADV_HUGEPAGE);  // advice only: without it, small pages
+    return p;
+  }
+  constexpr std::size_t kAlign = 64;
+  return std::aligned_alloc(kAlign, (size + kAlign - 1) / kAlign * kAlign);
+}
+void Free(void* p) { std::free(p); }
 }  // namespace
 
-void RouteMujocoMessages() { mju_user_warning = LogWarning; }
+void RouteMujocoMessages() {
+  static std::once_flag once;
+  std::call_once(once, [] {
+    mju_user_warning = LogWarning;
+    mju_user_malloc = Allocate;
+    mju_user_free = Free;
+  });
+}
 
 ModelPtr LoadMjcfText(const std::string& xml, const std::string& what) {
   RouteMujocoMessages();

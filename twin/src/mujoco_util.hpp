@@ -26,7 +26,8 @@ inline hw::Pose PoseFrom(const mjtNum* pos, const mjtNum* mat) {
   return hw::MakePose(Eigen::Vector3d(pos[0], pos[1], pos[2]), R);
 }
 
-/// Sends MuJoCo's warnings to binpick's log (spdlog) instead of stdout and MUJOCO_LOG.TXT.
+/// Sends MuJoCo's warnings to binpick's log (spdlog) instead of stdout and MUJOCO_LOG.TXT,
+/// and its large allocations to huge pages. Once per process; before models are made.
 void RouteMujocoMessages();
 
 /// Compiles MJCF text (files it includes are read from disk). Throws binpick::Error with

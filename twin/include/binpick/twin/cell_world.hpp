@@ -131,6 +131,10 @@ struct PhysicsOptions {
   // MuJoCo's no-slip post-pass: soft contacts let a pellet perched on others creep until it
   // tips, long after the pile looked settled.
   int noslip_iterations = 3;
+  // Ratio of frictional to normal constraint stiffness (elliptic cones). At MuJoCo's default of
+  // 1 friction is soft: pellets resting on slopes of the pile creep for seconds (a 10-seed sweep
+  // of 100-pellet piles: 0.8 to over 5 s to settle); at 10 they stop within about 1.4 s.
+  double impratio = 10.0;
   int contacts_per_pellet = 8;  // sizes MuJoCo's preallocated contact buffer (about 5 used)
   // Sleeping (see the top of this file). Off: every pellet is simulated all the time.
   bool sleep = true;
@@ -149,6 +153,8 @@ struct SimulationHealth {
   int contact_capacity = 0;  // nconmax
   int max_constraint_rows = 0;
   int constraint_rows_capacity = 0;  // njmax
+  long max_stack_use = 0;            // mjtNums of MuJoCo's scratch stack, most at once
+  long stack_capacity = 0;           // nstack
 };
 
 /// The cell world. Not thread-safe.
