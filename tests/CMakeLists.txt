@@ -21,6 +21,7 @@ if(BINPICK_WITH_TWIN)
     twin/cell_world_test.cpp
     twin/scene_command_test.cpp
     twin/sim_robot_test.cpp
+    twin/sim_scanner_test.cpp
   )
   target_link_libraries(binpick_twin_tests PRIVATE binpick::twin binpick::control binpick_flags
                                                    nlohmann_json::nlohmann_json GTest::gtest

@@ -8,7 +8,9 @@ add_library(binpick_twin
   src/motion.cpp
   src/mujoco_util.cpp
   src/offscreen_renderer.cpp
+  src/ray_scene.cpp
   src/sim_robot.cpp
+  src/sim_scanner.cpp
 )
 add_library(binpick::twin ALIAS binpick_twin)
 target_include_directories(binpick_twin PUBLIC $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>)

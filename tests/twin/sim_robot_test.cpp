@@ -66,7 +66,7 @@ TEST(CellArm, MjcfChainMatchesTheKinematicsWithTheTool) {
 TEST(SimulatedRobot, PtpIsSynchronisedAndWithinTheAxisLimits) {
   Cell cell({});
   std::vector<hw::RobotState> states;
-  cell.robot.OnCycle([&](const hw::RobotState& s) { states.push_back(s); });
+  cell.robot.AddCycleObserver([&](const hw::RobotState& s) { states.push_back(s); });
   const hw::Joints start = Config().robot.home;
   // Far enough round A1 that the leading axis reaches its speed limit.
   const hw::Pose target = hw::FromKuka({400, -600, 300, 0, 0, 180});
@@ -190,7 +190,7 @@ TEST(SimulatedRobot, HittingTheBoatWallStopsTheArmWithAFault) {
 TEST(SimulatedRobot, StopAndTimeoutBrakeToAHalt) {
   {
     Cell cell({});
-    cell.robot.OnCycle([&](const hw::RobotState& s) {
+    cell.robot.AddCycleObserver([&](const hw::RobotState& s) {
       if (hw::ToSeconds(s.stamp) > 0.3) cell.robot.Stop();
     });
     const hw::CommandResult r =
@@ -328,7 +328,7 @@ TEST(Sleeping, TheToolWakesWhatItComesNear) {
   for (int i = 0; i < world.PelletCount(); ++i) before.push_back(world.PelletPose(i));
   SimulatedRobot robot(Config(), world);
   int fewest_asleep = world.AsleepCount();
-  robot.OnCycle(
+  robot.AddCycleObserver(
       [&](const hw::RobotState&) { fewest_asleep = std::min(fewest_asleep, world.AsleepCount()); });
   robot.Configure();
   robot.Activate();

@@ -107,10 +107,11 @@ std::string ToolBodies(const hw::CellConfig& config) {
     << Num(grip.cup_diameter_m / 2) << " " << Num(kCupLength / 2) << "\" pos=\"0 0 "
     << Num(-kCupLength / 2) << "\" rgba=\"0.15 0.15 0.2 1\" " << robot << "/>\n"
     << "            </body>\n";
-  // scanCONTROL 29xx housing (about 96 x 33 x 85 mm) behind its window; Basler ace with lens
+  // scanCONTROL 29xx housing (about 96 x 33 x 85 mm) behind its window, long along y where the
+  // laser and the receiver sit side by side (the triangulation base); Basler ace with lens
   // (29 x 29 mm, 70 mm long) behind its optical centre.
   x << "            <body name=\"scanner\" " << PoseAttrs(cal.X_FlangeScanner) << ">\n"
-    << "              <geom name=\"scanner_housing\" type=\"box\" size=\"0.048 0.0165 0.0425\" "
+    << "              <geom name=\"scanner_housing\" type=\"box\" size=\"0.0165 0.048 0.0425\" "
        "pos=\"0 0 -0.0425\" rgba=\"0.8 0.1 0.1 1\" "
     << robot << "/>\n"
     << "            </body>\n"

@@ -17,6 +17,7 @@
 #include "cell_layout.hpp"
 #include "mujoco_util.hpp"
 #include "offscreen_renderer.hpp"
+#include "world_access.hpp"
 
 namespace binpick::twin {
 
@@ -897,6 +898,13 @@ std::string CellWorld::Mjcf() const {
   std::vector<hw::Pose> poses;
   for (int i = 0; i < PelletCount(); ++i) poses.push_back(PelletPose(i));
   return BuildCellMjcf(impl_->config, poses, impl_->physics, ArmModel::DefaultModelPath());
+}
+
+const mjModel* internal::WorldAccess::Model(const CellWorld& world) {
+  return world.impl_->model.get();
+}
+const mjData* internal::WorldAccess::Data(const CellWorld& world) {
+  return world.impl_->data.get();
 }
 
 double CellWorld::SettleTime() const { return impl_->settle_time_s; }

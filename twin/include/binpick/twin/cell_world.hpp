@@ -157,6 +157,10 @@ struct SimulationHealth {
   long stack_capacity = 0;           // nstack
 };
 
+namespace internal {
+struct WorldAccess;  // the twin's sensors read the MuJoCo model (twin/src/world_access.hpp)
+}
+
 /// The cell world. Not thread-safe.
 class CellWorld {
  public:
@@ -248,6 +252,7 @@ class CellWorld {
   SimulationHealth Health() const;
 
  private:
+  friend struct internal::WorldAccess;
   struct Impl;
   std::unique_ptr<Impl> impl_;
 };

@@ -64,10 +64,11 @@ class SimulatedRobot final : public hw::Robot {
   /// Every collision since Configure(), oldest first (the arm stopping on the fixed ones;
   /// the tool brushing a pellet with anything but the cup is recorded too). Thread-safe.
   std::vector<Collision> Collisions() const;
-  /// Called after every interpolation cycle with the state just published (the twin's sensors
-  /// sample here). Set before Activate(); runs on the Execute() thread.
-  void OnCycle(std::function<void(const hw::RobotState&)> observer) {
-    observer_ = std::move(observer);
+  /// Adds a function called after every interpolation cycle with the state just published (the
+  /// twin's sensors sample here), in the order added. Add before Activate(); they run on the
+  /// Execute() thread.
+  void AddCycleObserver(std::function<void(const hw::RobotState&)> observer) {
+    observers_.push_back(std::move(observer));
   }
 
  protected:
@@ -94,7 +95,7 @@ class SimulatedRobot final : public hw::Robot {
   AxisLimits axis_limits_;
   SimClock clock_;
   std::atomic<bool> stop_requested_{false};
-  std::function<void(const hw::RobotState&)> observer_;
+  std::vector<std::function<void(const hw::RobotState&)>> observers_;
 
   mutable std::mutex mutex_;  // guards what follows
   hw::RobotState state_;
