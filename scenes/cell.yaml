@@ -63,9 +63,9 @@ calibration:
   # about the rod makes the TCP read A 180 B 0 C 180 at home, KUKA's usual tool-down pose.
   X_FlangeTcp: {xyz_mm: [0, 0, 180], abc_deg: [90, 0, 0]}       # suction cup tip, z out of the cup
   X_FlangeCamera: {xyz_mm: [70, 0, 40], abc_deg: [90, 0, 0]}   # optical frame, z along the view
-  # The scanner's front is 30 mm above the cup's tip: with the boat floor mid-range (95 mm for a
-  # 2900-50), the cup clears the 50 mm walls during a sweep.
-  X_FlangeScanner: {xyz_mm: [-70, 0, 150], abc_deg: [0, 0, 0]}  # x along the laser line, z measuring
+  # The scanner's front is 60 mm above the cup's tip: sweeping with the boat floor 117 mm away (near
+  # the far end of a 2900-50's range) the cup clears the 50 mm walls, and the housing clears them in a pick.
+  X_FlangeScanner: {xyz_mm: [-70, 0, 120], abc_deg: [0, 0, 0]}  # x along the laser line, z measuring
   scanner_time_offset_ms: 0      # profile clock minus pose clock
 
 boat:

@@ -642,14 +642,60 @@ void CrossCheck(const CellConfig& cfg, Problems& p) {
   }
 }
 
+// The first line (1-based) that is neither blank, a comment nor a document marker, or 0.
+int FirstContentLine(const std::string& text) {
+  std::istringstream in(text);
+  std::string line;
+  for (int number = 1; std::getline(in, line); ++number) {
+    const std::size_t first = line.find_first_not_of(" \t\r");
+    if (first == std::string::npos || line[first] == '#') continue;
+    if (line.rfind("---", 0) == 0 || line.rfind("...", 0) == 0) continue;
+    return number;
+  }
+  return 0;
+}
+
+// The line (1-based) of a document marker that starts a second document, or 0: "---" after
+// content or after a first "---", or anything after "...".
+int SecondDocumentLine(const std::string& text) {
+  std::istringstream in(text);
+  std::string line;
+  bool content = false;  // the first document has begun
+  bool ended = false;    // ... and was closed with "..."
+  for (int number = 1; std::getline(in, line); ++number) {
+    auto marker = [&](const char* m) {
+      return line.rfind(m, 0) == 0 &&
+             (line.size() == 3 || line[3] == ' ' || line[3] == '\t' || line[3] == '\r');
+    };
+    const std::size_t first = line.find_first_not_of(" \t\r");
+    const bool blank = first == std::string::npos || line[first] == '#';
+    if (marker("---")) {
+      if (content || ended) return number;
+      content = true;
+      continue;
+    }
+    if (marker("...")) {
+      ended = true;
+      continue;
+    }
+    if (blank) continue;
+    if (ended) return number;
+    content = true;
+  }
+  return 0;
+}
+
 CellConfig Parse(const std::string& text, const std::string& name) {
   Problems problems(name);
   YAML::Node root;
   try {
-    const std::vector<YAML::Node> documents = YAML::LoadAll(text);
-    if (!documents.empty()) root = documents.front();
-    if (documents.size() > 1) {
-      problems.Add(LineOf(documents[1]), "",
+    // yaml-cpp 0.7's LoadAll never returns on some damaged files (a line starting with a flow
+    // indicator, then a broken key): the first document is loaded, a second one found by its
+    // marker.
+    root = YAML::Load(text);
+    const int second = SecondDocumentLine(text);
+    if (second > 0) {
+      problems.Add(second, "",
                    "a second YAML document (after ---): a cell configuration is one document");
     }
   } catch (const YAML::ParserException& e) {
@@ -657,9 +703,16 @@ CellConfig Parse(const std::string& text, const std::string& name) {
     throw ConfigError(problems.Sorted());
   }
   if (!root || root.IsNull()) {
-    problems.Add(1, "",
-                 "the file is empty; a cell configuration needs at least robot, "
-                 "calibration and safety");
+    const int content = FirstContentLine(text);
+    if (content > 0) {
+      problems.Add(content, "",
+                   "YAML syntax error: nothing could be read from here on (a line starting with "
+                   "',', ']' or '}'?)");
+    } else {
+      problems.Add(1, "",
+                   "the file is empty; a cell configuration needs at least robot, "
+                   "calibration and safety");
+    }
     throw ConfigError(problems.Sorted());
   }
 

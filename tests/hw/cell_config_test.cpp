@@ -360,13 +360,25 @@ TEST(CellConfig, OneDocumentAndNoMergeKeys) {
   std::string text = kMinimal;
   text += "---\nrobot: {backend: fanuc}\n";
   EXPECT_EQ(ProblemsOf(text),
-            std::vector<std::string>{"test.yaml:15: a second YAML document (after ---): a cell "
+            std::vector<std::string>{"test.yaml:14: a second YAML document (after ---): a cell "
                                      "configuration is one document"});
   text = kMinimal;
   text += "pellet:\n  <<: {diameter_mm: 12}\n";
   EXPECT_EQ(ProblemsOf(text),
             std::vector<std::string>{
                 "test.yaml:15: pellet.<<: YAML merge keys are not supported: write the keys out"});
+}
+
+// yaml-cpp 0.7's LoadAll loops for ever on a line that starts with a flow indicator: the loader
+// must not use it.
+TEST(CellConfig, ALineStartingWithACommaIsAnErrorNotAHang) {
+  EXPECT_EQ(ProblemsOf(", a\n"),
+            std::vector<std::string>{"test.yaml:1: YAML syntax error: nothing could be read from "
+                                     "here on (a line starting with ',', ']' or '}'?)"});
+  const std::string text = "# comment\n, as the keys say\n" + std::string(kMinimal);
+  EXPECT_EQ(ProblemsOf(text).size(), 1u);
+  EXPECT_EQ(ProblemsOf(text).at(0).rfind("test.yaml:2: YAML syntax error", 0), 0u)
+      << ProblemsOf(text).at(0);
 }
 
 TEST(CellConfig, KeysThatAreNotNames) {

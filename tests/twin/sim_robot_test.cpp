@@ -241,8 +241,9 @@ TEST(Suction, SealsSquareOnTheCurvedSide) {
 TEST(Suction, RefusesToSealThirtyDegreesOff) {
   const double h = Config().pellet.length_m / 2 * 1e3;
   Cell cell({InBoat(0, 0, h)});
-  // The cup tilted 30 deg about the boat's y axis, its tip on the top face's centre.
-  const hw::Pose tilted = InBoat(0, 0, 2 * h) * hw::FromKuka({0, 0, 0, 0, 30, 180});
+  // The cup tilted 30 deg about the boat's x axis, its tip on the top face's centre. (Tilted
+  // the other way, the scanner housing beside the cup would swing down into the boat's wall.)
+  const hw::Pose tilted = InBoat(0, 0, 2 * h, 0, 0, 150);
   const hw::CommandResult r = cell.robot.Execute(hw::PickCommand{tilted, 0.05}, kTimeout);
   ASSERT_TRUE(r.Ok()) << r.detail;  // the pick ran; the vacuum switch says it failed
   EXPECT_FALSE(r.state.vacuum);

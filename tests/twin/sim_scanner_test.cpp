@@ -201,8 +201,10 @@ TEST(SimulatedScanner, SweepStreamsProfilesAtTheRateOnItsOwnClock) {
   scanner.Activate();
   EXPECT_EQ(scanner.Info().points_per_profile, 1280);
   hw::ScanCommand scan;
-  // TCP 70 mm beside the scanner (X_FlangeScanner), the scanner 95 mm above the floor.
-  scan.X_BaseTcp_start = Config().boat.X_BaseBoat * hw::FromKuka({-100, -70, 65, 0, 0, 180});
+  // With the cup pointing down this way, X_FlangeScanner puts the scanner 70 mm to the TCP's
+  // base -y and 60 mm above it: the scanner over the boat's centre line, 117 mm above its
+  // floor, the cup clear of the walls.
+  scan.X_BaseTcp_start = Config().boat.X_BaseBoat * hw::FromKuka({-100, 70, 57, 0, 0, 180});
   scan.length_m = 0.2;
   scan.speed_mps = 0.05;
   scanner.StartAcquisition();
@@ -227,7 +229,7 @@ TEST(SimulatedScanner, SweepStreamsProfilesAtTheRateOnItsOwnClock) {
       EXPECT_EQ(p.counter, profiles[k - 1].counter + 1);
       EXPECT_NEAR(hw::ToSeconds(p.stamp - profiles[k - 1].stamp), 1.0 / rate, 1e-9);
     }
-    // During the sweep the scanner is 95 mm above the floor: the profile is full.
+    // During the sweep the scanner is 117 mm above the floor: the profile is full.
     if (p.stamp - hw::FromSeconds(options.latency_s) >= r.acknowledged &&
         p.stamp - hw::FromSeconds(options.latency_s) <= r.done) {
       ++floor_profiles;
