@@ -12,7 +12,7 @@ robot:
   backend: twin                  # twin | kuka
   home_deg: [0, -90, 90, 0, 90, 0]
   # TCP pose from which the flange camera images the whole boat.
-  camera_home: {xyz_mm: [750, 0, 600], abc_deg: [180, 0, 180]}
+  camera_home: {xyz_mm: [750, 70, 600], abc_deg: [180, 0, 180]}
   pose_history_s: 30             # how long published poses are kept for scan tagging
   speeds:
     ptp_percent: 50              # of each axis's maximum speed ($VEL_AXIS)

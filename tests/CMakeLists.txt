@@ -21,6 +21,7 @@ if(BINPICK_WITH_TWIN)
     twin/cell_world_test.cpp
     twin/scene_command_test.cpp
     twin/sim_robot_test.cpp
+    twin/sim_camera_test.cpp
     twin/sim_scanner_test.cpp
   )
   target_link_libraries(binpick_twin_tests PRIVATE binpick::twin binpick::control binpick_flags
@@ -60,7 +61,7 @@ add_executable(binpick_bench
 )
 target_link_libraries(binpick_bench PRIVATE binpick::hw binpick_flags benchmark::benchmark)
 if(BINPICK_WITH_TWIN)
-  target_sources(binpick_bench PRIVATE bench/twin_bench.cpp)
+  target_sources(binpick_bench PRIVATE bench/twin_bench.cpp bench/sensor_bench.cpp)
   target_link_libraries(binpick_bench PRIVATE binpick::twin)
   target_compile_definitions(binpick_bench PRIVATE BINPICK_SCENES_DIR="${BINPICK_SCENES_DIR}")
 endif()

@@ -9,6 +9,7 @@ add_library(binpick_twin
   src/mujoco_util.cpp
   src/offscreen_renderer.cpp
   src/ray_scene.cpp
+  src/sim_camera.cpp
   src/sim_robot.cpp
   src/sim_scanner.cpp
 )

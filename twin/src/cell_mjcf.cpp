@@ -225,11 +225,18 @@ std::string internal::BuildCellMjcf(const hw::CellConfig& config,
     << "  <size nconmax=\"" << sizes.contacts << "\" njmax=\"" << sizes.rows << "\" nstack=\""
     << sizes.stack
     << "\"/>\n"
-    // Pictures: the offscreen buffer is sized by the renderer; soft light, visible shadows.
+    // Pictures: the offscreen buffer is sized by the renderer; soft light, visible shadows. No
+    // multisampling: on OSMesa it doubled the camera's frame time (88 to 160 ms at 1280 x 1024).
     << "  <visual>\n"
-    << "    <headlight ambient=\"0.35 0.35 0.35\" diffuse=\"0.5 0.5 0.5\"/>\n"
-    << "    <quality shadowsize=\"4096\"/>\n"
+    << "    <headlight ambient=\"0.25 0.25 0.25\" diffuse=\"0.3 0.3 0.3\"/>\n"
+    << "    <quality shadowsize=\"2048\" offsamples=\"0\"/>\n"
     << "  </visual>\n"
+    // Surfaces as the camera sees them (the geoms' own colours stay: they are what the laser's
+    // reflectance follows): ceramic pellets matte, the boat bare sheet metal with a sheen.
+    << "  <asset>\n"
+    << "    <material name=\"matte_ceramic\" specular=\"0.03\" shininess=\"0.05\"/>\n"
+    << "    <material name=\"sheet_metal\" specular=\"0.6\" shininess=\"0.35\"/>\n"
+    << "  </asset>\n"
     << "  <default>\n"
     << "    <geom solref=\"" << Num(physics.contact_time_constant_s) << " 1\" friction=\""
     << Num(physics.sliding_friction) << " " << Num(physics.torsional_friction) << " "
@@ -240,13 +247,21 @@ std::string internal::BuildCellMjcf(const hw::CellConfig& config,
     << "      <geom type=\"cylinder\" size=\"" << Num(pellet.diameter_m / 2) << " "
     << Num(pellet.length_m / 2) << "\" density=\"" << Num(pellet.density_kg_m3) << "\" condim=\""
     << physics.condim << "\" " << Category(kAwakeBit, kAwakeAffinity, kPelletGroup)
-    << " rgba=\"0.04 0.04 0.04 1\"/>\n"
+    << " rgba=\"0.04 0.04 0.04 1\" material=\"matte_ceramic\"/>\n"
     << "    </default>\n"
     << "  </default>\n"
     << "  <worldbody>\n"
-    << "    <light name=\"top\" pos=\""
-    << Vec(boat.X_BaseBoat.translation() + Eigen::Vector3d(0, 0, 1.5))
-    << "\" dir=\"0 0 -1\" directional=\"false\"/>\n";
+      // The cell's lamps: two above the boat's far side, at either end, aimed at its centre, so
+      // that the arm over the boat does not throw its shadow across it; the pellets do throw
+      // theirs.
+      ;
+  for (const double end : {-1.0, 1.0}) {
+    const Eigen::Vector3d at = boat.X_BaseBoat.translation();
+    const Eigen::Vector3d lamp = boat.X_BaseBoat * Eigen::Vector3d(0.45 * end, 0.6, 1.1);
+    x << "    <light name=\"lamp_" << (end < 0 ? "xn" : "xp") << "\" pos=\"" << Vec(lamp)
+      << "\" dir=\"" << Vec((at - lamp).normalized())
+      << "\" directional=\"false\" diffuse=\"0.3 0.3 0.3\" specular=\"0.2 0.2 0.2\"/>\n";
+  }
 
   // The hall floor, below everything else: what falls beside the boat or the tube ends here.
   const hw::Pose& X_BaseTube = tube.X_BaseTube;
@@ -265,7 +280,8 @@ std::string internal::BuildCellMjcf(const hw::CellConfig& config,
   // is at least 20 mm thick, growing outwards so the interior keeps its size: a pellet pressed
   // 1.5 mm into a 3 mm box would be pushed out through its far side.
   x << OpenBox("boat_", L, W, H, t, "0.62 0.64 0.66 1",
-               "contype=\"0\" conaffinity=\"0\" group=\"" + std::to_string(kFixedGroup) + "\"");
+               "contype=\"0\" conaffinity=\"0\" material=\"sheet_metal\" group=\"" +
+                   std::to_string(kFixedGroup) + "\"");
   x << OpenBox("boat_collision_", L, W, H, std::max(t, 0.020), "0 0 0 0",
                Category(kFixedBit, kFixedAffinity, kCollisionOnlyGroup));
   x << Box("table", {0, 0, -t - 0.02}, {L / 2 + 0.15, W / 2 + 0.15, 0.02}, "0.35 0.3 0.25 1",

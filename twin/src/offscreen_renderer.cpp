@@ -75,6 +75,37 @@ RgbImage OffscreenRenderer::Render(const mjModel* model, mjData* data, mjvCamera
   r.MakeCurrent();
   mjr_setBuffer(mjFB_OFFSCREEN, &r.context);
   mjv_updateScene(model, data, &option, nullptr, &camera, mjCAT_ALL, &r.scene);
+  return Draw();
+}
+
+RgbImage OffscreenRenderer::Render(const mjModel* model, mjData* data, const mjvGLCamera& gl_camera,
+                                   const mjvOption& option, const std::vector<mjvGeom>& extra,
+                                   float light_scale) {
+  Impl& r = *impl_;
+  r.MakeCurrent();
+  mjr_setBuffer(mjFB_OFFSCREEN, &r.context);
+  mjvCamera camera;
+  mjv_defaultCamera(&camera);
+  mjv_updateScene(model, data, &option, nullptr, &camera, mjCAT_ALL, &r.scene);
+  // Both eyes (mono rendering uses their average) through the given camera.
+  r.scene.camera[0] = gl_camera;
+  r.scene.camera[1] = gl_camera;
+  for (int i = 0; i < r.scene.nlight; ++i) {
+    for (int c = 0; c < 3; ++c) {
+      r.scene.lights[i].ambient[c] *= light_scale;
+      r.scene.lights[i].diffuse[c] *= light_scale;
+      r.scene.lights[i].specular[c] *= light_scale;
+    }
+  }
+  for (const mjvGeom& g : extra) {
+    if (r.scene.ngeom >= r.scene.maxgeom) break;
+    r.scene.geoms[r.scene.ngeom++] = g;
+  }
+  return Draw();
+}
+
+RgbImage OffscreenRenderer::Draw() {
+  Impl& r = *impl_;
   const mjrRect viewport{0, 0, r.width, r.height};
   mjr_render(viewport, &r.scene, &r.context);
   RgbImage image;

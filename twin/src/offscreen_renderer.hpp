@@ -28,7 +28,15 @@ class OffscreenRenderer {
   /// The scene as the camera sees it; `option` chooses what is drawn (geom groups).
   RgbImage Render(const mjModel* model, mjData* data, mjvCamera& camera, const mjvOption& option);
 
+  /// The scene through an OpenGL camera given directly (pose and frustum: any orientation, an
+  /// exact field of view), with extra geoms drawn into it (markers; may be empty) and the
+  /// model's lights scaled by light_scale.
+  RgbImage Render(const mjModel* model, mjData* data, const mjvGLCamera& gl_camera,
+                  const mjvOption& option, const std::vector<mjvGeom>& extra,
+                  float light_scale = 1.0f);
+
  private:
+  RgbImage Draw();  // renders the scene as updated and reads it back
   struct Impl;
   std::unique_ptr<Impl> impl_;
 };

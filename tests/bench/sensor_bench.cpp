@@ -1,0 +1,67 @@
+// How fast the twin's sensors are (issue targets: a sweep of 1,000 profiles x 1,280 points over
+// a 100-pellet pile under 1 s wall, one camera frame under 150 ms). The sweep's baseline is the
+// same sweep over the empty boat: the ratio is what the pile's geometry costs.
+#include <map>
+#include <random>
+
+#include <benchmark/benchmark.h>
+
+#include <binpick/hw/cell_config.hpp>
+#include <binpick/twin/cell_world.hpp>
+#include <binpick/twin/sim_scanner.hpp>
+
+#include "bench_util.hpp"
+
+namespace binpick::bench {
+namespace {
+
+const hw::CellConfig& Config() {
+  static const hw::CellConfig config =
+      hw::LoadCellConfig(std::string(BINPICK_SCENES_DIR) + "/cell.yaml");
+  return config;
+}
+
+const twin::CellWorld& Pile(int pellets) {
+  static std::map<int, twin::CellWorld> piles;
+  auto it = piles.find(pellets);
+  if (it == piles.end()) {
+    twin::PileOptions options;
+    options.pellets = pellets;
+    options.layers = 3;
+    options.seed = 1;
+    it = piles
+             .emplace(pellets, pellets > 0 ? twin::CellWorld::DropPile(Config(), options)
+                                           : twin::CellWorld(Config(), {}))
+             .first;
+  }
+  return it->second;
+}
+
+// 1,000 profiles along the boat's centre line, the scanner 117 mm above its floor (the sweep
+// binpick scan makes), 1,280 points each.
+void Sweep(benchmark::State& state, int pellets) {
+  const twin::CellWorld& world = Pile(pellets);
+  const hw::ScannerModelInfo& model = hw::KnownScannerModels().front();
+  const twin::LaserProfiler laser(world, twin::LaserOptions{}, 1280, model.scale_m,
+                                  model.z_offset_m);
+  std::size_t valid = 0;
+  for (auto _ : state) {
+    std::mt19937_64 rng(1);
+    valid = 0;
+    for (int k = 0; k < 1000; ++k) {
+      const hw::Pose X_BaseScanner =
+          Config().boat.X_BaseBoat * hw::FromKuka({-135.0 + 0.27 * k, 0, 117, 0, 0, 180});
+      for (const hw::ProfilePoint& p : laser.Measure(X_BaseScanner, 1e-3, rng)) valid += p.Valid();
+    }
+  }
+  state.counters["valid_points"] = static_cast<double>(valid);
+}
+void BM_ScanSweep1000Profiles(benchmark::State& state) { Sweep(state, 100); }
+void BM_ScanSweep1000ProfilesEmptyBoat(benchmark::State& state) { Sweep(state, 0); }
+BENCHMARK(BM_ScanSweep1000Profiles)->Unit(benchmark::kMillisecond)->Iterations(1);
+BENCHMARK(BM_ScanSweep1000ProfilesEmptyBoat)->Unit(benchmark::kMillisecond)->Iterations(1);
+const RatioOf kPileVsEmpty("BM_ScanSweep1000Profiles/iterations:1",
+                           "BM_ScanSweep1000ProfilesEmptyBoat/iterations:1");
+
+}  // namespace
+}  // namespace binpick::bench

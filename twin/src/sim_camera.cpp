@@ -1,0 +1,271 @@
+#include <algorithm>
+#include <cmath>
+#include <string>
+
+#include <binpick/hw/errors.hpp>
+#include <binpick/twin/sim_camera.hpp>
+
+#include "cell_layout.hpp"
+#include "offscreen_renderer.hpp"
+#include "world_access.hpp"
+
+namespace binpick::twin {
+
+namespace {
+
+constexpr double kNear = 0.02;  // m: the frustum's near and far planes
+constexpr double kFar = 5.0;
+
+// OpenCV's lens distortion of normalised coordinates.
+Eigen::Vector2d Distort(const Eigen::Vector2d& p, const std::array<double, 5>& d) {
+  const double x = p.x();
+  const double y = p.y();
+  const double r2 = x * x + y * y;
+  const double radial = 1.0 + d[0] * r2 + d[1] * r2 * r2 + d[4] * r2 * r2 * r2;
+  return {x * radial + 2.0 * d[2] * x * y + d[3] * (r2 + 2.0 * x * x),
+          y * radial + d[2] * (r2 + 2.0 * y * y) + 2.0 * d[3] * x * y};
+}
+
+// Its inverse by fixed-point iteration (as cv::undistortPoints does).
+Eigen::Vector2d Undistort(const Eigen::Vector2d& distorted, const std::array<double, 5>& d) {
+  Eigen::Vector2d p = distorted;
+  for (int i = 0; i < 20; ++i) {
+    const double x = p.x();
+    const double y = p.y();
+    const double r2 = x * x + y * y;
+    const double radial = 1.0 + d[0] * r2 + d[1] * r2 * r2 + d[4] * r2 * r2 * r2;
+    const Eigen::Vector2d tangential(2.0 * d[2] * x * y + d[3] * (r2 + 2.0 * x * x),
+                                     d[2] * (r2 + 2.0 * y * y) + 2.0 * d[3] * x * y);
+    p = (distorted - tangential) / radial;
+  }
+  return p;
+}
+
+// A standard normal pair from a 64-bit counter (splitmix64, Box-Muller): noise that depends on
+// the seed, the frame and the pixel only, and costs a few nanoseconds.
+std::uint64_t Mix(std::uint64_t z) {
+  z += 0x9E3779B97F4A7C15ull;
+  z = (z ^ (z >> 30)) * 0xBF58476D1CE4E5B9ull;
+  z = (z ^ (z >> 27)) * 0x94D049BB133111EBull;
+  return z ^ (z >> 31);
+}
+std::pair<double, double> GaussianPair(std::uint64_t key) {
+  const std::uint64_t a = Mix(key);
+  const std::uint64_t b = Mix(a);
+  const double u1 = (static_cast<double>(a >> 11) + 0.5) * 0x1.0p-53;
+  const double u2 = static_cast<double>(b >> 11) * 0x1.0p-53;
+  const double r = std::sqrt(-2.0 * std::log(u1));
+  return {r * std::cos(6.283185307179586 * u2), r * std::sin(6.283185307179586 * u2)};
+}
+
+}  // namespace
+
+struct SimulatedCamera::Impl {
+  std::unique_ptr<internal::OffscreenRenderer> renderer;
+  int render_width = 0;
+  int render_height = 0;
+  double render_focal = 0.0;        // px, square pixels
+  std::vector<float> map_u, map_v;  // per output pixel: where to sample the rendering
+  std::vector<float> luminance;     // the rendering's brightness, 0..1
+};
+
+SimulatedCamera::SimulatedCamera(const hw::CellConfig& config, const CellWorld& world,
+                                 CameraOptions options)
+    : hw::Camera("camera"),
+      config_(config),
+      world_(world),
+      options_(std::move(options)),
+      X_FlangeCamera_(config.calibration.X_FlangeCamera * options_.mount_error),
+      exposure_(config.camera.exposure),
+      gain_db_(config.camera.gain_db),
+      impl_(std::make_unique<Impl>()) {}
+
+SimulatedCamera::~SimulatedCamera() { ShutdownNoThrow(); }
+
+Eigen::Vector2d SimulatedCamera::Project(const Eigen::Vector3d& p_Camera) const {
+  const hw::CameraIntrinsics& k = config_.camera.intrinsics;
+  const Eigen::Vector2d d = Distort(
+      Eigen::Vector2d(p_Camera.x() / p_Camera.z(), p_Camera.y() / p_Camera.z()), k.distortion);
+  return {k.fx_px * d.x() + k.cx_px, k.fy_px * d.y() + k.cy_px};
+}
+
+hw::Pose SimulatedCamera::X_BaseCamera() const { return world_.FlangePose() * X_FlangeCamera_; }
+
+void SimulatedCamera::OnConfigure() {
+  const hw::CameraIntrinsics& k = config_.camera.intrinsics;
+  if (k.width_px < 16 || k.height_px < 16 || k.width_px > 8192 || k.height_px > 8192 ||
+      !(k.fx_px > 0.0) || !(k.fy_px > 0.0)) {
+    throw ConfigError(
+        "camera.intrinsics: the twin camera needs 16 to 8192 pixels each way and "
+        "positive focal lengths");
+  }
+  Impl& r = *impl_;
+  const std::size_t n =
+      static_cast<std::size_t>(k.width_px) * static_cast<std::size_t>(k.height_px);
+  // Each output pixel's undistorted ray, and how far out the rays go.
+  std::vector<Eigen::Vector2d> rays(n);
+  double max_x = 0.0;
+  double max_y = 0.0;
+  for (int v = 0; v < k.height_px; ++v) {
+    for (int u = 0; u < k.width_px; ++u) {
+      const Eigen::Vector2d ray = Undistort(
+          Eigen::Vector2d((u - k.cx_px) / k.fx_px, (v - k.cy_px) / k.fy_px), k.distortion);
+      rays[static_cast<std::size_t>(v) * static_cast<std::size_t>(k.width_px) +
+           static_cast<std::size_t>(u)] = ray;
+      max_x = std::max(max_x, std::abs(ray.x()));
+      max_y = std::max(max_y, std::abs(ray.y()));
+    }
+  }
+  // The ideal rendering: square pixels at the larger focal length, centred, covering every ray
+  // with a pixel to spare for the interpolation.
+  r.render_focal = std::max(k.fx_px, k.fy_px);
+  r.render_width = 2 * static_cast<int>(std::ceil(max_x * r.render_focal)) + 4;
+  r.render_height = 2 * static_cast<int>(std::ceil(max_y * r.render_focal)) + 4;
+  if (r.render_width > 8192 || r.render_height > 8192) {
+    throw ConfigError(
+        "camera.intrinsics: the distortion widens the field beyond what the twin "
+        "can render (" +
+        std::to_string(r.render_width) + " x " + std::to_string(r.render_height) + " px)");
+  }
+  r.map_u.resize(n);
+  r.map_v.resize(n);
+  for (std::size_t i = 0; i < n; ++i) {
+    // OpenGL's pixel i spans [i, i + 1): its centre is at i + 0.5 from the edge.
+    r.map_u[i] = static_cast<float>(0.5 * r.render_width - 0.5 + r.render_focal * rays[i].x());
+    r.map_v[i] = static_cast<float>(0.5 * r.render_height - 0.5 + r.render_focal * rays[i].y());
+  }
+  r.renderer = std::make_unique<internal::OffscreenRenderer>(internal::WorldAccess::Model(world_),
+                                                             r.render_width, r.render_height);
+}
+
+void SimulatedCamera::OnCleanup() { impl_->renderer.reset(); }
+
+void SimulatedCamera::SetExposure(std::chrono::microseconds exposure) {
+  if (State() == hw::LifecycleState::kUnconfigured) {
+    throw LifecycleError("camera: SetExposure needs the camera configured");
+  }
+  if (exposure.count() < 20 || exposure.count() > 10'000'000) {
+    throw DeviceError("camera: exposure " + std::to_string(exposure.count()) +
+                      " us is outside 20 .. 10000000 us");
+  }
+  exposure_ = exposure;
+}
+
+void SimulatedCamera::SetGain(double gain_db) {
+  if (State() == hw::LifecycleState::kUnconfigured) {
+    throw LifecycleError("camera: SetGain needs the camera configured");
+  }
+  if (!(gain_db >= 0.0 && gain_db <= 24.0)) {
+    throw DeviceError("camera: gain " + std::to_string(gain_db) + " dB is outside 0 .. 24 dB");
+  }
+  gain_db_ = gain_db;
+}
+
+hw::CameraInfo SimulatedCamera::Info() const {
+  hw::CameraInfo info;
+  info.model = "Basler ace (twin)";
+  info.serial = "twin-" + std::to_string(options_.seed);
+  info.width = config_.camera.intrinsics.width_px;
+  info.height = config_.camera.intrinsics.height_px;
+  return info;
+}
+
+hw::Image SimulatedCamera::Grab(std::chrono::milliseconds /*timeout*/) {
+  RequireActive("Grab");
+  Impl& r = *impl_;
+  const hw::CameraIntrinsics& k = config_.camera.intrinsics;
+  const mjModel* m = internal::WorldAccess::Model(world_);
+  mjData* d = const_cast<mjData*>(internal::WorldAccess::Data(world_));  // read, not changed
+
+  // The camera: OpenCV's optical frame (z along the view, y down) as OpenGL's (forward, up).
+  const hw::Pose X_BC = X_BaseCamera();
+  const Eigen::Vector3d pos = X_BC.translation();
+  const Eigen::Vector3d forward = X_BC.linear().col(2);
+  const Eigen::Vector3d up = -X_BC.linear().col(1);
+  mjvGLCamera gl{};
+  for (int i = 0; i < 3; ++i) {
+    gl.pos[i] = static_cast<float>(pos[i]);
+    gl.forward[i] = static_cast<float>(forward[i]);
+    gl.up[i] = static_cast<float>(up[i]);
+  }
+  gl.frustum_near = static_cast<float>(kNear);
+  gl.frustum_far = static_cast<float>(kFar);
+  gl.frustum_top = static_cast<float>(kNear * 0.5 * r.render_height / r.render_focal);
+  gl.frustum_bottom = -gl.frustum_top;
+  gl.frustum_center = 0.0f;
+
+  mjvOption option;
+  mjv_defaultOption(&option);
+  for (int g = 0; g < mjNGROUP; ++g) option.geomgroup[g] = 0;
+  option.geomgroup[internal::kFixedGroup] = 1;
+  option.geomgroup[internal::kRobotGroup] = 1;
+  option.geomgroup[internal::kPelletGroup] = 1;
+  std::vector<mjvGeom> markers;
+  for (const CameraOptions::Marker& marker : options_.markers) {
+    mjvGeom g;
+    const mjtNum size[3] = {marker.radius_m, marker.radius_m, marker.radius_m};
+    const mjtNum at[3] = {marker.p_Base.x(), marker.p_Base.y(), marker.p_Base.z()};
+    const float white[4] = {1.0f, 1.0f, 1.0f, 1.0f};
+    mjv_initGeom(&g, mjGEOM_SPHERE, size, at, nullptr, white);
+    g.emission = 1.0f;  // as bright as white can be, whatever the light
+    g.category = mjCAT_DECOR;
+    markers.push_back(g);
+  }
+  const internal::RgbImage rendered =
+      r.renderer->Render(m, d, gl, option, markers, static_cast<float>(options_.light_scale));
+
+  // Brightness, 0..1 (the renderer's colours are linear in the light).
+  const std::size_t rn =
+      static_cast<std::size_t>(rendered.width) * static_cast<std::size_t>(rendered.height);
+  r.luminance.resize(rn);
+  for (std::size_t i = 0; i < rn; ++i) {
+    const unsigned char* px = &rendered.rgb[3 * i];
+    r.luminance[i] = (0.2126f * px[0] + 0.7152f * px[1] + 0.0722f * px[2]) / 255.0f;
+  }
+
+  hw::Image image;
+  image.frame_id = ++frames_;
+  image.stamp = hw::FromSeconds(world_.Time());
+  image.width = k.width_px;
+  image.height = k.height_px;
+  const std::size_t n =
+      static_cast<std::size_t>(k.width_px) * static_cast<std::size_t>(k.height_px);
+  image.pixels.resize(n);
+  const double exposure_scale = static_cast<double>(exposure_.count()) /
+                                static_cast<double>(options_.reference_exposure.count());
+  const double gain = std::pow(10.0, gain_db_ / 20.0);
+  const double well = options_.full_well_electrons;
+  const double read2 = options_.read_noise_electrons * options_.read_noise_electrons;
+  const std::uint64_t frame_key = Mix(options_.seed) ^ (image.frame_id * 0xD6E8FEB86659FD93ull);
+  const int rw = rendered.width;
+  auto sample = [&](std::size_t i) {
+    // Bilinear sample of the rendering where this pixel's ray falls.
+    const float u = r.map_u[i];
+    const float v = r.map_v[i];
+    const int u0 = std::clamp(static_cast<int>(u), 0, rw - 2);
+    const int v0 = std::clamp(static_cast<int>(v), 0, rendered.height - 2);
+    const float fu = std::clamp(u - static_cast<float>(u0), 0.0f, 1.0f);
+    const float fv = std::clamp(v - static_cast<float>(v0), 0.0f, 1.0f);
+    const float* row0 = &r.luminance[static_cast<std::size_t>(v0) * static_cast<std::size_t>(rw)];
+    const float* row1 = row0 + rw;
+    return (1 - fv) * ((1 - fu) * row0[u0] + fu * row0[u0 + 1]) +
+           fv * ((1 - fu) * row1[u0] + fu * row1[u0 + 1]);
+  };
+  // Charge collected, noise on it, the full well, then the gain to 8 bits.
+  auto to_dn = [&](float l, double z) {
+    double electrons = std::min(well, static_cast<double>(l) * well * exposure_scale);
+    if (options_.noise)
+      electrons = std::clamp(electrons + std::sqrt(electrons + read2) * z, 0.0, well);
+    const double dn = electrons / well * 255.0 * gain;
+    return static_cast<std::uint8_t>(std::min(255.0, dn + 0.5));
+  };
+  // Pixels in pairs: one Box-Muller draw gives both their noise.
+  for (std::size_t i = 0; i < n; i += 2) {
+    const auto [z0, z1] = options_.noise ? GaussianPair(frame_key + i) : std::pair{0.0, 0.0};
+    image.pixels[i] = to_dn(sample(i), z0);
+    if (i + 1 < n) image.pixels[i + 1] = to_dn(sample(i + 1), z1);
+  }
+  return image;
+}
+
+}  // namespace binpick::twin
