@@ -15,8 +15,12 @@ target_link_libraries(binpick_control
 # The twin's commands (scene, and later clear on the twin) are compiled in when the twin is
 # built; a production build without it simply lacks them.
 if(BINPICK_WITH_TWIN)
-  target_sources(binpick_control PRIVATE src/cli_scene.cpp)
-  target_link_libraries(binpick_control PRIVATE binpick::twin nlohmann_json::nlohmann_json)
+  target_sources(binpick_control PRIVATE src/cli_scan.cpp src/cli_scene.cpp src/twin_output.cpp)
+  find_path(LODEPNG_INCLUDE_DIR lodepng.h REQUIRED)
+  find_library(LODEPNG_LIBRARY lodepng REQUIRED)
+  target_include_directories(binpick_control PRIVATE ${LODEPNG_INCLUDE_DIR})
+  target_link_libraries(binpick_control PRIVATE binpick::twin nlohmann_json::nlohmann_json
+                                                ${LODEPNG_LIBRARY})
   target_compile_definitions(binpick_control PRIVATE BINPICK_WITH_TWIN=1)
 endif()
 

@@ -1,6 +1,9 @@
 # binpick::perception — profiles + poses -> cloud -> patches -> pellet hypotheses, fusion and
-# calibration math. It has no code yet (the perception issue builds it); the target exists so
-# that the module graph is in place: perception depends on hw only.
-add_library(binpick_perception INTERFACE)
+# calibration math. Depends on hw only (PCL and OpenCV join with the perception issue's work).
+add_library(binpick_perception
+  src/cloud.cpp
+)
 add_library(binpick::perception ALIAS binpick_perception)
-target_link_libraries(binpick_perception INTERFACE binpick::hw)
+target_include_directories(binpick_perception
+  PUBLIC $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>)
+target_link_libraries(binpick_perception PUBLIC binpick::hw PRIVATE binpick_flags)

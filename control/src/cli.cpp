@@ -46,6 +46,7 @@ int RunCli(const std::vector<std::string>& args, std::ostream& out, std::ostream
   internal::AddRobotCommands(app, ctx);
 #if BINPICK_WITH_TWIN
   internal::AddSceneCommand(app, ctx);
+  internal::AddScanCommand(app, ctx);
 #endif
 
   // CLI11 takes the arguments in reverse order.

@@ -15,6 +15,7 @@
 #include <binpick/twin/cell_world.hpp>
 
 #include "commands.hpp"
+#include "twin_output.hpp"
 
 namespace binpick::control::internal {
 
@@ -28,74 +29,22 @@ struct SceneOptions {
   std::string out;
 };
 
-nlohmann::json TruthJson(const twin::CellWorld& world, const std::vector<twin::PelletTruth>& truths,
-                         const hw::CellConfig& cfg, const SceneOptions& o) {
-  nlohmann::json pellets = nlohmann::json::array();
-  for (const twin::PelletTruth& t : truths) {
-    const Eigen::Vector3d p = t.X_BasePellet.translation() * 1e3;
-    const Eigen::Vector3d axis = t.X_BasePellet.linear().col(2);
-    pellets.push_back({
-        {"id", t.id},
-        {"position_mm", {p.x(), p.y(), p.z()}},
-        {"axis", {axis.x(), axis.y(), axis.z()}},
-        {"class", std::string(twin::ToString(t.pellet_class))},
-        {"visible_fraction", t.visible_fraction},
-        {"inside_boat", t.inside_boat},
-    });
-  }
-  return {
-      {"frame", "robot base (X_BasePellet); axis is the pellet's z axis, either sign"},
-      {"config", cfg.source.string()},
-      {"seed", o.seed},
-      {"pellets_requested", o.pellets},
-      {"layers", o.layers},
-      {"settled", world.Settled()},
-      {"settle_time_s", world.SettleTime()},
-      {"max_speed_mm_s", world.MaxPelletSpeed() * 1e3},
-      {"max_penetration_mm", world.SettlePenetration() * 1e3},
-      {"pellet",
-       {{"diameter_mm", cfg.pellet.diameter_m * 1e3}, {"length_mm", cfg.pellet.length_m * 1e3}}},
-      {"pellets", pellets},
-  };
-}
-
-void WriteText(const std::filesystem::path& file, const std::string& text) {
-  std::ofstream f(file);
-  f << text;
-  f.close();  // a failure to flush (disk full) shows only here
-  if (!f) throw binpick::Error("cannot write " + file.string());
-}
-
 int Scene(CliContext& ctx, const SceneOptions& o) {
   const hw::CellConfig cfg = hw::LoadCellConfig(o.config);
-  const std::filesystem::path out(o.out);
-  std::error_code error;
-  std::filesystem::create_directories(out, error);
-  // Find out now, not after the simulation, whether the results can be written.
-  const std::filesystem::path probe = out / ".binpick_write_test";
-  if (error || !std::ofstream(probe)) {
-    throw binpick::Error("cannot write to the output folder '" + out.string() +
-                         "': " + (error ? error.message() : std::string("permission denied")));
-  }
-  std::filesystem::remove(probe, error);
+  const std::filesystem::path out = PrepareOutputFolder(o.out);
 
   twin::PileOptions pile;
   pile.pellets = o.pellets;
   pile.seed = o.seed;
   pile.layers = o.layers;
-  pile.progress = [&ctx](double t_s, double fastest_mps) {
-    char line[120];
-    std::snprintf(line, sizeof line, "settling: %.1f s simulated, fastest pellet %.1f mm/s\n", t_s,
-                  fastest_mps * 1e3);
-    ctx.err << line << std::flush;
-  };
+  pile.progress = SettlingProgress(ctx.err);
   const auto start = std::chrono::steady_clock::now();
   const twin::CellWorld world = twin::CellWorld::DropPile(cfg, pile);
   const double wall_s =
       std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
 
   const std::vector<twin::PelletTruth> truths = world.Truth();  // ray casts: once
-  const nlohmann::json truth = TruthJson(world, truths, cfg, o);
+  const nlohmann::json truth = TruthJson(world, truths, cfg, o.seed, o.pellets, o.layers);
   WriteText(out / "ground_truth.json", truth.dump(2) + "\n");
   WriteText(out / "scene.xml", world.Mjcf());
   world.WriteOverviewPng(out / "overview.png");

@@ -23,5 +23,6 @@ void AddConfigCommands(CLI::App& app, CliContext& ctx);
 void AddRobotCommands(CLI::App& app, CliContext& ctx);
 /// Commands that need the twin; only in builds with BINPICK_WITH_TWIN.
 void AddSceneCommand(CLI::App& app, CliContext& ctx);
+void AddScanCommand(CLI::App& app, CliContext& ctx);
 
 }  // namespace binpick::control::internal

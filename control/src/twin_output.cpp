@@ -1,0 +1,70 @@
+#include "twin_output.hpp"
+
+#include <cstdio>
+#include <fstream>
+
+#include <binpick/hw/errors.hpp>
+
+namespace binpick::control::internal {
+
+std::filesystem::path PrepareOutputFolder(const std::string& folder) {
+  const std::filesystem::path out(folder);
+  std::error_code error;
+  std::filesystem::create_directories(out, error);
+  const std::filesystem::path probe = out / ".binpick_write_test";
+  if (error || !std::ofstream(probe)) {
+    throw binpick::Error("cannot write to the output folder '" + out.string() +
+                         "': " + (error ? error.message() : std::string("permission denied")));
+  }
+  std::filesystem::remove(probe, error);
+  return out;
+}
+
+void WriteText(const std::filesystem::path& file, const std::string& text) {
+  std::ofstream f(file);
+  f << text;
+  f.close();  // a failure to flush (disk full) shows only here
+  if (!f) throw binpick::Error("cannot write " + file.string());
+}
+
+nlohmann::json TruthJson(const twin::CellWorld& world, const std::vector<twin::PelletTruth>& truths,
+                         const hw::CellConfig& cfg, std::uint64_t seed, int pellets, int layers) {
+  nlohmann::json list = nlohmann::json::array();
+  for (const twin::PelletTruth& t : truths) {
+    const Eigen::Vector3d p = t.X_BasePellet.translation() * 1e3;
+    const Eigen::Vector3d axis = t.X_BasePellet.linear().col(2);
+    list.push_back({
+        {"id", t.id},
+        {"position_mm", {p.x(), p.y(), p.z()}},
+        {"axis", {axis.x(), axis.y(), axis.z()}},
+        {"class", std::string(twin::ToString(t.pellet_class))},
+        {"visible_fraction", t.visible_fraction},
+        {"inside_boat", t.inside_boat},
+    });
+  }
+  return {
+      {"frame", "robot base (X_BasePellet); axis is the pellet's z axis, either sign"},
+      {"config", cfg.source.string()},
+      {"seed", seed},
+      {"pellets_requested", pellets},
+      {"layers", layers},
+      {"settled", world.Settled()},
+      {"settle_time_s", world.SettleTime()},
+      {"max_speed_mm_s", world.MaxPelletSpeed() * 1e3},
+      {"max_penetration_mm", world.SettlePenetration() * 1e3},
+      {"pellet",
+       {{"diameter_mm", cfg.pellet.diameter_m * 1e3}, {"length_mm", cfg.pellet.length_m * 1e3}}},
+      {"pellets", list},
+  };
+}
+
+std::function<void(double, double)> SettlingProgress(std::ostream& err) {
+  return [&err](double t_s, double fastest_mps) {
+    char line[120];
+    std::snprintf(line, sizeof line, "settling: %.1f s simulated, fastest pellet %.1f mm/s\n", t_s,
+                  fastest_mps * 1e3);
+    err << line << std::flush;
+  };
+}
+
+}  // namespace binpick::control::internal

@@ -1,0 +1,61 @@
+// Laser profiles and robot poses to a point cloud in the robot's base frame, and the files a
+// scan is kept in (raw profiles, the pose stream, PLY and PCD clouds).
+//
+// Each profile is stamped on the scanner's clock; the calibration's scanner_time_offset (profile
+// clock minus pose clock) takes it to the pose clock, where the TCP pose is interpolated from
+// the robot's 12 ms pose stream. A point (x, z) of the scanner frame is then
+//   p_Base = X_BaseTcp(t) * X_FlangeTcp^-1 * X_FlangeScanner * (x, 0, z).
+#pragma once
+
+#include <cstdint>
+#include <filesystem>
+#include <vector>
+
+#include <Eigen/Core>
+
+#include <binpick/hw/cell_config.hpp>
+#include <binpick/hw/pose_history.hpp>
+#include <binpick/hw/profile_scanner.hpp>
+
+namespace binpick::perception {
+
+/// Points in the base frame, m, with the scanner's intensity and where each came from.
+struct Cloud {
+  std::vector<Eigen::Vector3f> points_m;
+  std::vector<std::uint16_t> intensity;
+  std::vector<std::uint32_t> profile;  // index of its profile in the input
+  std::size_t Size() const { return points_m.size(); }
+};
+
+struct AssemblyStats {
+  std::size_t profiles_used = 0;
+  std::size_t profiles_without_pose = 0;  // stamped outside the pose stream (or in a gap)
+  std::size_t profiles_outside_window = 0;
+  std::size_t points = 0;
+};
+
+/// Assembles the profiles whose pose-clock time lies in one of `windows` ([begin, end] pairs on
+/// the pose clock; empty: all profiles). Profiles without a pose are counted, not guessed.
+Cloud AssembleCloud(const std::vector<hw::Profile>& profiles, const hw::PoseHistory& X_BaseTcp,
+                    const hw::Calibration& calibration,
+                    const std::vector<std::pair<hw::Timestamp, hw::Timestamp>>& windows = {},
+                    AssemblyStats* stats = nullptr);
+
+/// Binary PLY (little endian: float x y z in mm, ushort intensity), as CloudCompare and PCL read
+/// it. Throws binpick::Error when the file cannot be written.
+void WritePly(const Cloud& cloud, const std::filesystem::path& file);
+/// Binary PCD v0.7 (x y z in mm as float, intensity as ushort).
+void WritePcd(const Cloud& cloud, const std::filesystem::path& file);
+
+/// Raw profiles, exactly as the scanner gave them, in one binary file (little endian):
+///   "BPPROF01", u32 points per profile, u32 profile count; then per profile
+///   i64 stamp (ns, scanner clock), u32 counter, and per point f32 x (m), f32 z (m, NaN: none),
+///   u16 intensity.
+void WriteProfiles(const std::vector<hw::Profile>& profiles, const std::filesystem::path& file);
+/// Reads them back; throws binpick::Error naming the file and the byte offset of what is wrong.
+std::vector<hw::Profile> ReadProfiles(const std::filesystem::path& file);
+
+/// The pose stream as CSV: stamp_ns, x_mm, y_mm, z_mm, a_deg, b_deg, c_deg (KUKA angles).
+void WritePosesCsv(const hw::PoseHistory& poses, const std::filesystem::path& file);
+
+}  // namespace binpick::perception

@@ -1,0 +1,205 @@
+#include <array>
+#include <bit>
+#include <cmath>
+#include <cstdio>
+#include <cstring>
+#include <fstream>
+#include <string>
+
+#include <binpick/hw/errors.hpp>
+#include <binpick/hw/pose.hpp>
+#include <binpick/perception/cloud.hpp>
+
+namespace binpick::perception {
+
+static_assert(std::endian::native == std::endian::little,
+              "the scan files are little endian and written as the machine holds them");
+
+namespace {
+
+constexpr char kProfilesMagic[8] = {'B', 'P', 'P', 'R', 'O', 'F', '0', '1'};
+
+std::ofstream OpenForWriting(const std::filesystem::path& file) {
+  std::ofstream out(file, std::ios::binary);
+  if (!out) throw Error("cannot write " + file.string());
+  return out;
+}
+
+void Close(std::ofstream& out, const std::filesystem::path& file) {
+  out.close();  // a failure to flush (disk full) shows only here
+  if (!out) throw Error("cannot write " + file.string());
+}
+
+template <typename T>
+void Put(std::ostream& out, const T& value) {
+  out.write(reinterpret_cast<const char*>(&value), sizeof value);
+}
+
+bool InWindows(hw::Timestamp t,
+               const std::vector<std::pair<hw::Timestamp, hw::Timestamp>>& windows) {
+  if (windows.empty()) return true;
+  for (const auto& [begin, end] : windows) {
+    if (t >= begin && t <= end) return true;
+  }
+  return false;
+}
+
+}  // namespace
+
+Cloud AssembleCloud(const std::vector<hw::Profile>& profiles, const hw::PoseHistory& X_BaseTcp,
+                    const hw::Calibration& calibration,
+                    const std::vector<std::pair<hw::Timestamp, hw::Timestamp>>& windows,
+                    AssemblyStats* stats) {
+  AssemblyStats s;
+  Cloud cloud;
+  const hw::Pose X_TcpScanner = calibration.X_FlangeTcp.inverse() * calibration.X_FlangeScanner;
+  const hw::Timestamp offset =
+      std::chrono::duration_cast<hw::Timestamp>(calibration.scanner_time_offset);
+  for (std::size_t k = 0; k < profiles.size(); ++k) {
+    const hw::Profile& profile = profiles[k];
+    const hw::Timestamp t = profile.stamp - offset;
+    if (!InWindows(t, windows)) {
+      ++s.profiles_outside_window;
+      continue;
+    }
+    const std::optional<hw::Pose> X_BT = X_BaseTcp.TryAt(t);
+    if (!X_BT) {
+      ++s.profiles_without_pose;
+      continue;
+    }
+    ++s.profiles_used;
+    const Eigen::Isometry3f X_BaseScanner = (*X_BT * X_TcpScanner).cast<float>();
+    for (const hw::ProfilePoint& p : profile.points) {
+      if (!p.Valid()) continue;
+      cloud.points_m.push_back(X_BaseScanner * Eigen::Vector3f(p.x_m, 0.0f, p.z_m));
+      cloud.intensity.push_back(p.intensity);
+      cloud.profile.push_back(static_cast<std::uint32_t>(k));
+    }
+  }
+  s.points = cloud.Size();
+  if (stats) *stats = s;
+  return cloud;
+}
+
+void WritePly(const Cloud& cloud, const std::filesystem::path& file) {
+  std::ofstream out = OpenForWriting(file);
+  out << "ply\nformat binary_little_endian 1.0\ncomment binpick scan, robot base frame, mm\n"
+      << "element vertex " << cloud.Size() << "\n"
+      << "property float x\nproperty float y\nproperty float z\nproperty ushort intensity\n"
+      << "end_header\n";
+  for (std::size_t i = 0; i < cloud.Size(); ++i) {
+    const Eigen::Vector3f p = cloud.points_m[i] * 1e3f;
+    Put(out, p.x());
+    Put(out, p.y());
+    Put(out, p.z());
+    Put(out, cloud.intensity[i]);
+  }
+  Close(out, file);
+}
+
+void WritePcd(const Cloud& cloud, const std::filesystem::path& file) {
+  std::ofstream out = OpenForWriting(file);
+  out << "# .PCD v0.7 - binpick scan, robot base frame, mm\nVERSION 0.7\n"
+      << "FIELDS x y z intensity\nSIZE 4 4 4 2\nTYPE F F F U\nCOUNT 1 1 1 1\n"
+      << "WIDTH " << cloud.Size() << "\nHEIGHT 1\nVIEWPOINT 0 0 0 1 0 0 0\n"
+      << "POINTS " << cloud.Size() << "\nDATA binary\n";
+  for (std::size_t i = 0; i < cloud.Size(); ++i) {
+    const Eigen::Vector3f p = cloud.points_m[i] * 1e3f;
+    Put(out, p.x());
+    Put(out, p.y());
+    Put(out, p.z());
+    Put(out, cloud.intensity[i]);
+  }
+  Close(out, file);
+}
+
+void WriteProfiles(const std::vector<hw::Profile>& profiles, const std::filesystem::path& file) {
+  const std::uint32_t n =
+      profiles.empty() ? 0u : static_cast<std::uint32_t>(profiles[0].points.size());
+  for (std::size_t k = 0; k < profiles.size(); ++k) {
+    if (profiles[k].points.size() != n) {
+      throw Error("profiles: profile " + std::to_string(k) + " has " +
+                  std::to_string(profiles[k].points.size()) + " points, the first " +
+                  std::to_string(n) + "; a scan has one point count");
+    }
+  }
+  std::ofstream out = OpenForWriting(file);
+  out.write(kProfilesMagic, sizeof kProfilesMagic);
+  Put(out, n);
+  Put(out, static_cast<std::uint32_t>(profiles.size()));
+  for (const hw::Profile& profile : profiles) {
+    Put(out, static_cast<std::int64_t>(profile.stamp.count()));
+    Put(out, profile.counter);
+    for (const hw::ProfilePoint& p : profile.points) {
+      Put(out, p.x_m);
+      Put(out, p.z_m);
+      Put(out, p.intensity);
+    }
+  }
+  Close(out, file);
+}
+
+std::vector<hw::Profile> ReadProfiles(const std::filesystem::path& file) {
+  std::ifstream in(file, std::ios::binary);
+  if (!in) throw Error("cannot open " + file.string());
+  auto fail = [&](const std::string& what) {
+    const auto at = in ? static_cast<long long>(in.tellg()) : -1LL;
+    throw Error(file.string() + (at >= 0 ? " at byte " + std::to_string(at) : std::string()) +
+                ": " + what);
+  };
+  auto get = [&](auto& value, const char* what) {
+    in.read(reinterpret_cast<char*>(&value), sizeof value);
+    if (!in) fail(std::string("the file ends inside ") + what);
+  };
+  char magic[8] = {};
+  in.read(magic, sizeof magic);
+  if (!in || std::memcmp(magic, kProfilesMagic, sizeof magic) != 0)
+    fail("not a binpick profile file (it starts with \"BPPROF01\")");
+  std::uint32_t points = 0;
+  std::uint32_t count = 0;
+  get(points, "the header");
+  get(count, "the header");
+  if (points > 4096) fail(std::to_string(points) + " points per profile: at most 4096");
+  // The size the header promises must be there before anything is allocated for it.
+  const std::uint64_t record = 12u + 10u * static_cast<std::uint64_t>(points);
+  std::error_code error;
+  const std::uintmax_t size = std::filesystem::file_size(file, error);
+  if (!error && size < 16u + record * count) {
+    fail("the header promises " + std::to_string(count) + " profiles of " + std::to_string(points) +
+         " points (" + std::to_string(16u + record * count) + " bytes), the file has " +
+         std::to_string(size));
+  }
+  std::vector<hw::Profile> profiles(count);
+  for (hw::Profile& profile : profiles) {
+    std::int64_t stamp = 0;
+    get(stamp, "a profile's stamp");
+    profile.stamp = hw::Timestamp(stamp);
+    get(profile.counter, "a profile's counter");
+    profile.points.resize(points);
+    for (hw::ProfilePoint& p : profile.points) {
+      get(p.x_m, "a point");
+      get(p.z_m, "a point");
+      get(p.intensity, "a point");
+    }
+  }
+  return profiles;
+}
+
+void WritePosesCsv(const hw::PoseHistory& poses, const std::filesystem::path& file) {
+  std::ofstream out(file);
+  if (!out) throw Error("cannot write " + file.string());
+  out << "stamp_ns,x_mm,y_mm,z_mm,a_deg,b_deg,c_deg\n";
+  char line[200];
+  for (std::size_t i = 0; i < poses.Size(); ++i) {
+    const hw::TimedPose& s = poses.Sample(i);
+    const hw::KukaPose k = hw::ToKuka(s.pose);
+    std::snprintf(line, sizeof line, "%lld,%.4f,%.4f,%.4f,%.5f,%.5f,%.5f\n",
+                  static_cast<long long>(s.stamp.count()), k.x_mm, k.y_mm, k.z_mm, k.a_deg, k.b_deg,
+                  k.c_deg);
+    out << line;
+  }
+  out.close();
+  if (!out) throw Error("cannot write " + file.string());
+}
+
+}  // namespace binpick::perception
