@@ -8,8 +8,9 @@ add_executable(binpick_unit_tests
   hw/pose_history_test.cpp
   hw/pose_test.cpp
   control/cli_test.cpp
+  perception/cloud_test.cpp
 )
-target_link_libraries(binpick_unit_tests PRIVATE binpick::hw binpick::control binpick_flags
+target_link_libraries(binpick_unit_tests PRIVATE binpick::hw binpick::perception binpick::control binpick_flags
                                                  GTest::gtest GTest::gtest_main)
 target_compile_definitions(binpick_unit_tests PRIVATE
   BINPICK_SCENES_DIR="${BINPICK_SCENES_DIR}")
@@ -19,6 +20,7 @@ if(BINPICK_WITH_TWIN)
   add_executable(binpick_twin_tests
     twin/arm_model_test.cpp
     twin/cell_world_test.cpp
+    twin/scan_command_test.cpp
     twin/scene_command_test.cpp
     twin/sim_robot_test.cpp
     twin/sim_camera_test.cpp
