@@ -129,6 +129,21 @@ TEST(ScanCommand, WritesTheScanAndItsCloudLiesOnThePile) {
   EXPECT_GT(on_surface, 0.999 * checked);
   EXPECT_LT(worst_m, 0.3e-3);
   EXPECT_GT(pellet_points, 100);
+
+  // The same seed gives the same scan and the same image, to the byte.
+  const auto again = out / "again";
+  ASSERT_EQ(RunCli({"scan", "--pellets", "15", "--seed", "2", "--layers", "2", "--config", config,
+                    "--out", again.string()},
+                   stdout_text, stderr_text),
+            kExitOk)
+      << stderr_text.str();
+  auto read = [](const std::filesystem::path& f) {
+    std::ifstream in(f, std::ios::binary);
+    return std::string((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+  };
+  for (const char* file : {"profiles.bin", "image.png", "cloud.ply", "poses.csv"}) {
+    EXPECT_TRUE(read(out / file) == read(again / file)) << file << " differs between two runs";
+  }
   std::filesystem::remove_all(out);
 }
 
