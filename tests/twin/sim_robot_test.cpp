@@ -360,5 +360,41 @@ TEST(Sleeping, TheToolWakesWhatItComesNear) {
   }
 }
 
+// The cup seals on a pellet of a sleeping pile (the world simulates nothing until the tool
+// comes near) and lifts it.
+TEST(Sleeping, APelletOfASleepingPileIsPickedLikeAnyOther) {
+  PileOptions options;
+  options.pellets = 30;
+  options.seed = 5;
+  CellWorld world = CellWorld::DropPile(Config(), options);
+  ASSERT_EQ(world.AsleepCount(), 30);
+  // The upright pellet nearest the boat's centre, its top face up.
+  const Eigen::Vector3d centre = Config().boat.X_BaseBoat.translation();
+  int pick = -1;
+  for (int i = 0; i < world.PelletCount(); ++i) {
+    const hw::Pose X = world.PelletPose(i);
+    if (std::abs(X.linear().col(2).z()) < 0.995) continue;
+    if (pick < 0 ||
+        (X.translation() - centre).norm() < (world.PelletPose(pick).translation() - centre).norm())
+      pick = i;
+  }
+  ASSERT_GE(pick, 0) << "no upright pellet in this pile";
+  const hw::Pose X_BasePellet = world.PelletPose(pick);
+  const Eigen::Vector3d axis_up =
+      X_BasePellet.linear().col(2) * (X_BasePellet.linear().col(2).z() > 0 ? 1.0 : -1.0);
+  const Eigen::Vector3d top = X_BasePellet.translation() + axis_up * (Config().pellet.length_m / 2);
+  SimulatedRobot robot(Config(), world);
+  robot.Configure();
+  robot.Activate();
+  const hw::CommandResult r = robot.Execute(
+      hw::PickCommand{hw::MakePose(top, hw::FromKuka({0, 0, 0, 0, 0, 180}).linear()), 0.05},
+      kTimeout);
+  ASSERT_TRUE(r.Ok()) << r.detail;
+  EXPECT_TRUE(r.state.vacuum);
+  EXPECT_EQ(world.HeldPellet(), pick);
+  EXPECT_EQ(world.Location(pick), PelletLocation::kHeld);
+  EXPECT_GT(world.PelletPose(pick).translation().z(), X_BasePellet.translation().z() + 0.04);
+}
+
 }  // namespace
 }  // namespace binpick::twin

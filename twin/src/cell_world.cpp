@@ -229,7 +229,20 @@ double CellWorld::Impl::RobotDistance(const Eigen::Vector3d& c) const {
 void CellWorld::Impl::StepOnce(const hw::Joints& q_next) {
   const double dt = model->opt.timestep;
   PutArm(arm_q, (q_next - arm_q) / dt);
-  mj_step(model.get(), data.get());
+  // With every pellet asleep and none on the cup nothing is simulated: the arm is driven and
+  // sleeping pellets are held still. The step then needs only where the geoms are and what
+  // touches what (collisions, sealing, waking); the dynamics and the solver are skipped. The
+  // first pellet to wake brings the full step back.
+  const bool quiet =
+      physics.sleep && held < 0 &&
+      std::all_of(pellets.begin(), pellets.end(), [](const Pellet& p) { return p.asleep; });
+  if (quiet) {
+    mj_kinematics(model.get(), data.get());
+    mj_collision(model.get(), data.get());
+    data->time += dt;
+  } else {
+    mj_step(model.get(), data.get());
+  }
   // What mj_step computed (contacts, constraint forces) belongs to the state before it
   // integrated: look at them now, then pin what does not move.
   RecordCollisions();

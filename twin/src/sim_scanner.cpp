@@ -190,42 +190,57 @@ void SimulatedScanner::StopAcquisition() {
 }
 
 void SimulatedScanner::OnCycle(const hw::RobotState& state) {
-  std::unique_lock lock(mutex_);
-  if (!acquiring_) return;
+  // The profile times in this cycle, decided under the lock; the profiles synthesised outside
+  // it, so that a consumer reading meanwhile is not held up.
   const double period = 1.0 / config_.scanner.profile_rate_hz;
   const double t1 = hw::ToSeconds(state.stamp);
-  if (!have_previous_) {
-    // The first profile is the next one on the rate's grid.
-    next_index_ = static_cast<std::int64_t>(std::ceil(t1 / period - 1e-9));
+  hw::RobotState previous;
+  std::int64_t first = 0;
+  std::int64_t last = -1;
+  {
+    std::lock_guard lock(mutex_);
+    if (!acquiring_) return;
+    if (!have_previous_) {
+      // The first profile is the next one on the rate's grid.
+      next_index_ = static_cast<std::int64_t>(std::ceil(t1 / period - 1e-9));
+      previous_ = state;
+      have_previous_ = true;
+      return;
+    }
+    previous = previous_;
     previous_ = state;
-    have_previous_ = true;
-    return;
+    first = next_index_;
+    while (static_cast<double>(next_index_) * period <= t1 + 1e-12) ++next_index_;
+    last = next_index_ - 1;
   }
-  const double t0 = hw::ToSeconds(previous_.stamp);
+  const double t0 = hw::ToSeconds(previous.stamp);
   const double exposure_s = std::chrono::duration<double>(config_.scanner.exposure).count();
-  bool any = false;
-  for (;; ++next_index_) {
-    const double t = static_cast<double>(next_index_) * period;
-    if (t > t1 + 1e-12) break;
+  std::vector<hw::Profile> made;
+  for (std::int64_t k = first; k <= last; ++k) {
+    const double t = static_cast<double>(k) * period;
     if (t < t0) continue;
     const double s = t1 > t0 ? (t - t0) / (t1 - t0) : 1.0;
-    const hw::Pose X_BaseTcp = hw::Interpolate(previous_.X_BaseTcp, state.X_BaseTcp, s);
+    const hw::Pose X_BaseTcp = hw::Interpolate(previous.X_BaseTcp, state.X_BaseTcp, s);
     hw::Profile profile;
     profile.points = profiler_.Measure(X_BaseTcp * X_TcpScanner_, exposure_s, rng_);
     profile.stamp = hw::FromSeconds(t + options_.latency_s);
-    profile.counter = counter_;
-    counter_ = (counter_ + 1) & 0xFFFFFFu;  // 24-bit, wraps as the device's does
-    if (buffer_.size() >= options_.buffer_profiles) {
-      ++stats_.lost_profiles;  // the consumer is too slow: the device drops new profiles
-      continue;
-    }
-    buffer_.push_back(std::move(profile));
-    ++stats_.profiles;
-    any = true;
+    made.push_back(std::move(profile));
   }
-  previous_ = state;
-  lock.unlock();
-  if (any) arrived_.notify_all();
+  if (made.empty()) return;
+  {
+    std::lock_guard lock(mutex_);
+    for (hw::Profile& profile : made) {
+      profile.counter = counter_;
+      counter_ = (counter_ + 1) & 0xFFFFFFu;  // 24-bit, wraps as the device's does
+      if (buffer_.size() >= options_.buffer_profiles) {
+        ++stats_.lost_profiles;  // the consumer is too slow: the device drops new profiles
+        continue;
+      }
+      buffer_.push_back(std::move(profile));
+      ++stats_.profiles;
+    }
+  }
+  arrived_.notify_all();
 }
 
 std::vector<hw::Profile> SimulatedScanner::Read(std::size_t max_profiles,

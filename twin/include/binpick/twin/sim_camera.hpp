@@ -47,6 +47,9 @@ struct CameraOptions {
   std::vector<Marker> markers;
 };
 
+/// Threading: as hw::Camera, all calls from one thread; Grab() reads the world, so call it while
+/// the robot stands (the cell images from the camera home pose), not during an Execute() on
+/// another thread.
 class SimulatedCamera final : public hw::Camera {
  public:
   /// Images `world` from where its arm's flange is at each Grab(). The world must outlive the

@@ -133,7 +133,8 @@ class SimulatedScanner final : public hw::ProfileScanner {
   hw::Pose X_FlangeScanner_;
   std::mt19937_64 rng_;
 
-  // Written on the robot's Execute() thread, read by the consumer: guarded.
+  // rng_ and profiler_ are used on the robot's Execute() thread only. What follows is shared
+  // with the consumer: guarded.
   mutable std::mutex mutex_;
   std::condition_variable arrived_;
   bool acquiring_ = false;
