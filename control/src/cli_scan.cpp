@@ -31,11 +31,7 @@ namespace binpick::control::internal {
 
 namespace {
 
-struct ScanOptions {
-  std::string config;
-  int pellets = 30;
-  std::uint64_t seed = 1;
-  int layers = 2;
+struct ScanOptions : PileArgs {
   double latency_ms = 0.0;
   std::string out;
 };
@@ -116,12 +112,7 @@ int Scan(CliContext& ctx, const ScanOptions& o) {
   const std::filesystem::path out = PrepareOutputFolder(o.out);
   const auto start = std::chrono::steady_clock::now();
 
-  twin::PileOptions pile;
-  pile.pellets = o.pellets;
-  pile.seed = o.seed;
-  pile.layers = o.layers;
-  pile.progress = SettlingProgress(ctx.err);
-  twin::CellWorld world = twin::CellWorld::DropPile(cfg, pile);
+  twin::CellWorld world = MakePile(cfg, o, ctx.err);
   ctx.err << "pile of " << o.pellets << " settled in " << world.SettleTime() << " s simulated\n";
 
   twin::SimulatedRobot robot(cfg, world);
@@ -287,16 +278,7 @@ void AddScanCommand(CLI::App& app, CliContext& ctx) {
       "On the twin: a pile, one camera image from the camera home pose and one laser sweep of "
       "the boat; write the image (PNG), raw profiles, pose stream, cloud (PLY, PCD; mm), a "
       "height map (PNG) and the ground truth");
-  o->config = hw::DefaultConfigPath().string();
-  scan->add_option("--config", o->config, "cell configuration")->capture_default_str();
-  scan->add_option("--pellets", o->pellets, "how many pellets")
-      ->check(CLI::Range(1, twin::kMaxPellets))
-      ->capture_default_str();
-  scan->add_option("--seed", o->seed, "seed of the pile and of the sensors' noise")
-      ->capture_default_str();
-  scan->add_option("--layers", o->layers, "levels the pellets fall from (1 to 3)")
-      ->check(CLI::Range(1, 3))
-      ->capture_default_str();
+  AddPileOptions(*scan, *o, "seed of the pile and of the sensors' noise");
   scan->add_option("--latency-ms", o->latency_ms,
                    "the twin scanner's clock ahead of the robot's pose clock, ms (what "
                    "calibration.scanner_time_offset_ms should then say)")

@@ -21,11 +21,7 @@ namespace binpick::control::internal {
 
 namespace {
 
-struct SceneOptions {
-  std::string config;
-  int pellets = 30;
-  std::uint64_t seed = 1;
-  int layers = 2;
+struct SceneOptions : PileArgs {
   std::string out;
 };
 
@@ -33,13 +29,8 @@ int Scene(CliContext& ctx, const SceneOptions& o) {
   const hw::CellConfig cfg = hw::LoadCellConfig(o.config);
   const std::filesystem::path out = PrepareOutputFolder(o.out);
 
-  twin::PileOptions pile;
-  pile.pellets = o.pellets;
-  pile.seed = o.seed;
-  pile.layers = o.layers;
-  pile.progress = SettlingProgress(ctx.err);
   const auto start = std::chrono::steady_clock::now();
-  const twin::CellWorld world = twin::CellWorld::DropPile(cfg, pile);
+  const twin::CellWorld world = MakePile(cfg, o, ctx.err);
   const double wall_s =
       std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
 
@@ -69,11 +60,6 @@ int Scene(CliContext& ctx, const SceneOptions& o) {
   ctx.out << summary << "wrote " << (out / "ground_truth.json").string() << ", "
           << (out / "overview.png").string() << ", " << (out / "classes.png").string() << ", "
           << (out / "scene.xml").string() << "\n";
-  if (!world.Settled()) {
-    ctx.err << "warning: the pile did not settle within " << pile.max_settle_time_s
-            << " s simulated (fastest pellet " << world.MaxPelletSpeed() * 1e3
-            << " mm/s); ground_truth.json says \"settled\": false\n";
-  }
   return kExitOk;
 }
 
@@ -85,15 +71,7 @@ void AddSceneCommand(CLI::App& app, CliContext& ctx) {
       "scene",
       "Drop a seeded pellet pile into the twin's boat; write its ground truth (JSON, mm), "
       "an overview picture (PNG) and the MuJoCo scene");
-  o->config = hw::DefaultConfigPath().string();
-  scene->add_option("--config", o->config, "cell configuration")->capture_default_str();
-  scene->add_option("--pellets", o->pellets, "how many pellets")
-      ->check(CLI::Range(1, twin::kMaxPellets))
-      ->capture_default_str();
-  scene->add_option("--seed", o->seed, "seed of the pile")->capture_default_str();
-  scene->add_option("--layers", o->layers, "levels the pellets fall from (1 to 3)")
-      ->check(CLI::Range(1, 3))
-      ->capture_default_str();
+  AddPileOptions(*scene, *o, "seed of the pile");
   scene->add_option("--out", o->out, "output folder")->required();
   scene->callback(Guarded(ctx, [&ctx, o] { return Scene(ctx, *o); }));
 }

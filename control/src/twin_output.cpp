@@ -58,6 +58,33 @@ nlohmann::json TruthJson(const twin::CellWorld& world, const std::vector<twin::P
   };
 }
 
+void AddPileOptions(CLI::App& command, PileArgs& args, const std::string& seed_help) {
+  args.config = hw::DefaultConfigPath().string();
+  command.add_option("--config", args.config, "cell configuration")->capture_default_str();
+  command.add_option("--pellets", args.pellets, "how many pellets")
+      ->check(CLI::Range(1, twin::kMaxPellets))
+      ->capture_default_str();
+  command.add_option("--seed", args.seed, seed_help)->capture_default_str();
+  command.add_option("--layers", args.layers, "levels the pellets fall from (1 to 3)")
+      ->check(CLI::Range(1, 3))
+      ->capture_default_str();
+}
+
+twin::CellWorld MakePile(const hw::CellConfig& cfg, const PileArgs& args, std::ostream& err) {
+  twin::PileOptions pile;
+  pile.pellets = args.pellets;
+  pile.seed = args.seed;
+  pile.layers = args.layers;
+  pile.progress = SettlingProgress(err);
+  twin::CellWorld world = twin::CellWorld::DropPile(cfg, pile);
+  if (!world.Settled()) {
+    err << "warning: the pile did not settle within " << pile.max_settle_time_s
+        << " s simulated (fastest pellet " << world.MaxPelletSpeed() * 1e3
+        << " mm/s); ground_truth.json says \"settled\": false\n";
+  }
+  return world;
+}
+
 std::function<void(double, double)> SettlingProgress(std::ostream& err) {
   return [&err](double t_s, double fastest_mps) {
     char line[120];

@@ -9,6 +9,7 @@
 #include <string>
 #include <vector>
 
+#include <CLI/CLI.hpp>
 #include <nlohmann/json.hpp>
 
 #include <binpick/hw/cell_config.hpp>
@@ -25,6 +26,18 @@ void WriteText(const std::filesystem::path& file, const std::string& text);
 /// The pile's ground truth: base frame, mm and unit axes.
 nlohmann::json TruthJson(const twin::CellWorld& world, const std::vector<twin::PelletTruth>& truths,
                          const hw::CellConfig& cfg, std::uint64_t seed, int pellets, int layers);
+
+/// What the twin's commands take to make a pile: --config, --pellets, --seed, --layers.
+struct PileArgs {
+  std::string config;
+  int pellets = 30;
+  std::uint64_t seed = 1;
+  int layers = 2;
+};
+void AddPileOptions(CLI::App& command, PileArgs& args, const std::string& seed_help);
+
+/// Drops and settles the pile, with progress lines on err and a warning when it did not settle.
+twin::CellWorld MakePile(const hw::CellConfig& cfg, const PileArgs& args, std::ostream& err);
 
 /// A progress line every 0.1 s simulated while a pile settles.
 std::function<void(double, double)> SettlingProgress(std::ostream& err);

@@ -35,6 +35,17 @@ void Put(std::ostream& out, const T& value) {
   out.write(reinterpret_cast<const char*>(&value), sizeof value);
 }
 
+// The points as x y z in mm (float) and the intensity (ushort), as the PLY and PCD headers say.
+void PutPointsMm(std::ostream& out, const Cloud& cloud) {
+  for (std::size_t i = 0; i < cloud.Size(); ++i) {
+    const Eigen::Vector3f p = cloud.points_m[i] * 1e3f;
+    Put(out, p.x());
+    Put(out, p.y());
+    Put(out, p.z());
+    Put(out, cloud.intensity[i]);
+  }
+}
+
 bool InWindows(hw::Timestamp t,
                const std::vector<std::pair<hw::Timestamp, hw::Timestamp>>& windows) {
   if (windows.empty()) return true;
@@ -87,13 +98,7 @@ void WritePly(const Cloud& cloud, const std::filesystem::path& file) {
       << "element vertex " << cloud.Size() << "\n"
       << "property float x\nproperty float y\nproperty float z\nproperty ushort intensity\n"
       << "end_header\n";
-  for (std::size_t i = 0; i < cloud.Size(); ++i) {
-    const Eigen::Vector3f p = cloud.points_m[i] * 1e3f;
-    Put(out, p.x());
-    Put(out, p.y());
-    Put(out, p.z());
-    Put(out, cloud.intensity[i]);
-  }
+  PutPointsMm(out, cloud);
   Close(out, file);
 }
 
@@ -103,13 +108,7 @@ void WritePcd(const Cloud& cloud, const std::filesystem::path& file) {
       << "FIELDS x y z intensity\nSIZE 4 4 4 2\nTYPE F F F U\nCOUNT 1 1 1 1\n"
       << "WIDTH " << cloud.Size() << "\nHEIGHT 1\nVIEWPOINT 0 0 0 1 0 0 0\n"
       << "POINTS " << cloud.Size() << "\nDATA binary\n";
-  for (std::size_t i = 0; i < cloud.Size(); ++i) {
-    const Eigen::Vector3f p = cloud.points_m[i] * 1e3f;
-    Put(out, p.x());
-    Put(out, p.y());
-    Put(out, p.z());
-    Put(out, cloud.intensity[i]);
-  }
+  PutPointsMm(out, cloud);
   Close(out, file);
 }
 

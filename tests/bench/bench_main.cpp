@@ -47,7 +47,7 @@ class MedianReporter : public benchmark::ConsoleReporter {
       const auto a = medians_ns_.find(name);
       const auto b = medians_ns_.find(baseline);
       if (a == medians_ns_.end() || b == medians_ns_.end()) continue;
-      std::printf("  %-44s %8.2f x %s\n", name.c_str(), a->second / b->second, baseline.c_str());
+      std::printf("  %-44s %8.3g x %s\n", name.c_str(), a->second / b->second, baseline.c_str());
     }
   }
 
