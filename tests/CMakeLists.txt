@@ -30,6 +30,7 @@ if(BINPICK_WITH_TWIN)
                                                    nlohmann_json::nlohmann_json GTest::gtest
                                                    GTest::gtest_main)
   target_compile_definitions(binpick_twin_tests PRIVATE BINPICK_SCENES_DIR="${BINPICK_SCENES_DIR}")
+  target_include_directories(binpick_twin_tests PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
   gtest_discover_tests(binpick_twin_tests DISCOVERY_TIMEOUT 60 PROPERTIES LABELS twin)
 endif()
 
@@ -66,4 +67,5 @@ if(BINPICK_WITH_TWIN)
   target_sources(binpick_bench PRIVATE bench/twin_bench.cpp bench/sensor_bench.cpp)
   target_link_libraries(binpick_bench PRIVATE binpick::twin)
   target_compile_definitions(binpick_bench PRIVATE BINPICK_SCENES_DIR="${BINPICK_SCENES_DIR}")
+  target_include_directories(binpick_bench PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
 endif()

@@ -13,15 +13,12 @@
 #include <binpick/twin/sim_scanner.hpp>
 
 #include "bench_util.hpp"
+#include "test_config.hpp"
 
 namespace binpick::bench {
 namespace {
 
-const hw::CellConfig& Config() {
-  static const hw::CellConfig config =
-      hw::LoadCellConfig(std::string(BINPICK_SCENES_DIR) + "/cell.yaml");
-  return config;
-}
+using test::Config;
 
 const twin::CellWorld& Pile(int pellets) {
   static std::map<int, twin::CellWorld> piles;

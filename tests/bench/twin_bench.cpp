@@ -10,15 +10,12 @@
 #include <binpick/twin/sim_robot.hpp>
 
 #include "bench_util.hpp"
+#include "test_config.hpp"
 
 namespace binpick::bench {
 namespace {
 
-const hw::CellConfig& Config() {
-  static const hw::CellConfig config =
-      hw::LoadCellConfig(std::string(BINPICK_SCENES_DIR) + "/cell.yaml");
-  return config;
-}
+using test::Config;
 
 void BM_DropPile100(benchmark::State& state) {
   twin::PileOptions options;

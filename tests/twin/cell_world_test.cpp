@@ -7,14 +7,12 @@
 #include <binpick/hw/errors.hpp>
 #include <binpick/twin/cell_world.hpp>
 
+#include "test_config.hpp"
+
 namespace binpick::twin {
 namespace {
 
-const hw::CellConfig& Config() {
-  static const hw::CellConfig config =
-      hw::LoadCellConfig(std::string(BINPICK_SCENES_DIR) + "/cell.yaml");
-  return config;
-}
+using test::Config;
 
 // A pellet pose in the boat frame: centre at (x, y, z) mm, axis tilted by tilt_deg about y.
 hw::Pose InBoat(double x_mm, double y_mm, double z_mm, double tilt_deg = 0.0) {

@@ -13,16 +13,14 @@
 #include <binpick/twin/cell_world.hpp>
 #include <binpick/twin/sim_camera.hpp>
 
+#include "test_config.hpp"
+
 namespace binpick::twin {
 namespace {
 
 using std::chrono::milliseconds;
 
-hw::CellConfig Config() {
-  static const hw::CellConfig config =
-      hw::LoadCellConfig(std::string(BINPICK_SCENES_DIR) + "/cell.yaml");
-  return config;
-}
+using test::Config;
 
 // The arm at the camera home pose, as the robot puts it before an image.
 void ToCameraHome(CellWorld& world, const hw::CellConfig& config) {

@@ -9,16 +9,14 @@
 #include <binpick/twin/cell_world.hpp>
 #include <binpick/twin/sim_robot.hpp>
 
+#include "test_config.hpp"
+
 namespace binpick::twin {
 namespace {
 
 using std::chrono::milliseconds;
 
-const hw::CellConfig& Config() {
-  static const hw::CellConfig config =
-      hw::LoadCellConfig(std::string(BINPICK_SCENES_DIR) + "/cell.yaml");
-  return config;
-}
+using test::Config;
 
 // Boat frame, mm and deg (KUKA X Y Z A B C).
 hw::Pose InBoat(double x, double y, double z, double a = 0, double b = 0, double c = 0) {

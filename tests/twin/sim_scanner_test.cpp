@@ -11,14 +11,12 @@
 #include <binpick/twin/sim_robot.hpp>
 #include <binpick/twin/sim_scanner.hpp>
 
+#include "test_config.hpp"
+
 namespace binpick::twin {
 namespace {
 
-const hw::CellConfig& Config() {
-  static const hw::CellConfig config =
-      hw::LoadCellConfig(std::string(BINPICK_SCENES_DIR) + "/cell.yaml");
-  return config;
-}
+using test::Config;
 
 constexpr double kScale = 0.002e-3;  // the 2900-50's raw unit, m
 constexpr double kOffset = 95e-3;
