@@ -15,7 +15,8 @@ target_link_libraries(binpick_control
 # The twin's commands (scene, and later clear on the twin) are compiled in when the twin is
 # built; a production build without it simply lacks them.
 if(BINPICK_WITH_TWIN)
-  target_sources(binpick_control PRIVATE src/cli_scan.cpp src/cli_scene.cpp src/twin_output.cpp)
+  target_sources(binpick_control PRIVATE src/cli_perception.cpp src/cli_scan.cpp src/cli_scene.cpp src/twin_output.cpp
+                                        src/twin_scan.cpp)
   find_path(LODEPNG_INCLUDE_DIR lodepng.h REQUIRED)
   find_library(LODEPNG_LIBRARY lodepng REQUIRED)
   target_include_directories(binpick_control PRIVATE ${LODEPNG_INCLUDE_DIR})

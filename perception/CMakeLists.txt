@@ -2,6 +2,7 @@
 # calibration math. Depends on hw only (PCL and OpenCV join with the perception issue's work).
 add_library(binpick_perception
   src/cloud.cpp
+  src/detect.cpp
 )
 add_library(binpick::perception ALIAS binpick_perception)
 target_include_directories(binpick_perception

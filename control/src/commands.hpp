@@ -24,5 +24,6 @@ void AddRobotCommands(CLI::App& app, CliContext& ctx);
 /// Commands that need the twin; only in builds with BINPICK_WITH_TWIN.
 void AddSceneCommand(CLI::App& app, CliContext& ctx);
 void AddScanCommand(CLI::App& app, CliContext& ctx);
+void AddPerceptionCommands(CLI::App& app, CliContext& ctx);
 
 }  // namespace binpick::control::internal

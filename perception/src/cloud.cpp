@@ -201,4 +201,39 @@ void WritePosesCsv(const hw::PoseHistory& poses, const std::filesystem::path& fi
   if (!out) throw Error("cannot write " + file.string());
 }
 
+hw::PoseHistory ReadPosesCsv(const std::filesystem::path& file) {
+  std::ifstream in(file);
+  if (!in) throw Error("cannot open " + file.string());
+  hw::PoseHistory poses(0, std::chrono::milliseconds(100));
+  std::string line;
+  int number = 0;
+  while (std::getline(in, line)) {
+    ++number;
+    if (number == 1) {
+      if (line.rfind("stamp_ns,x_mm,y_mm,z_mm,a_deg,b_deg,c_deg", 0) != 0) {
+        throw Error(file.string() +
+                    ":1: expected the header "
+                    "stamp_ns,x_mm,y_mm,z_mm,a_deg,b_deg,c_deg");
+      }
+      continue;
+    }
+    if (line.empty()) continue;
+    long long stamp = 0;
+    hw::KukaPose k;
+    char extra = 0;
+    if (std::sscanf(line.c_str(), "%lld,%lf,%lf,%lf,%lf,%lf,%lf%c", &stamp, &k.x_mm, &k.y_mm,
+                    &k.z_mm, &k.a_deg, &k.b_deg, &k.c_deg, &extra) != 7) {
+      throw Error(file.string() + ":" + std::to_string(number) +
+                  ": expected 7 numbers (stamp_ns and X Y Z A B C), got '" + line + "'");
+    }
+    const hw::Timestamp t(stamp);
+    if (!poses.Empty() && t <= poses.End()) {
+      throw Error(file.string() + ":" + std::to_string(number) + ": stamp " +
+                  std::to_string(stamp) + " ns is not after the line before's");
+    }
+    poses.Append(t, hw::FromKuka(k));
+  }
+  return poses;
+}
+
 }  // namespace binpick::perception

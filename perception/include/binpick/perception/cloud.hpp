@@ -57,5 +57,7 @@ std::vector<hw::Profile> ReadProfiles(const std::filesystem::path& file);
 
 /// The pose stream as CSV: stamp_ns, x_mm, y_mm, z_mm, a_deg, b_deg, c_deg (KUKA angles).
 void WritePosesCsv(const hw::PoseHistory& poses, const std::filesystem::path& file);
+/// Reads it back; throws binpick::Error naming the file, line and what is wrong there.
+hw::PoseHistory ReadPosesCsv(const std::filesystem::path& file);
 
 }  // namespace binpick::perception

@@ -1,0 +1,408 @@
+// binpick detect: perception on a saved scan; binpick eval-perception: perception against the
+// twin's ground truth over many seeded scenes (metrics as REFERENCE.md defines them).
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+#include <memory>
+#include <ostream>
+#include <vector>
+
+#include <lodepng.h>
+#include <nlohmann/json.hpp>
+
+#include <binpick/control/cli.hpp>
+#include <binpick/hw/cell_config.hpp>
+#include <binpick/hw/errors.hpp>
+#include <binpick/perception/cloud.hpp>
+#include <binpick/perception/detect.hpp>
+#include <binpick/twin/cell_world.hpp>
+
+#include "commands.hpp"
+#include "twin_output.hpp"
+#include "twin_scan.hpp"
+
+namespace binpick::control::internal {
+
+namespace {
+
+nlohmann::json DetectionsJson(const perception::DetectResult& r) {
+  nlohmann::json list = nlohmann::json::array();
+  for (const perception::Detection& d : r.detections) {
+    const Eigen::Vector3d c = d.centre_Base * 1e3;
+    const Eigen::Vector3d g = d.grasp_Base * 1e3;
+    list.push_back({{"rank", d.rank},
+                    {"position_mm", {c.x(), c.y(), c.z()}},
+                    {"axis", {d.axis_Base.x(), d.axis_Base.y(), d.axis_Base.z()}},
+                    {"class", std::string(perception::ToString(d.posture))},
+                    {"seen", d.seen == perception::SurfaceKind::kEnd    ? "end"
+                             : d.seen == perception::SurfaceKind::kSide ? "side"
+                                                                        : "end and side"},
+                    {"grasp_mm", {g.x(), g.y(), g.z()}},
+                    {"approach", {d.approach_Base.x(), d.approach_Base.y(), d.approach_Base.z()}},
+                    {"top_mm", d.top_m * 1e3},
+                    {"fit_rms_mm", d.fit_rms_m * 1e3},
+                    {"coverage", d.coverage},
+                    {"confidence", d.confidence}});
+  }
+  return {{"frame", "robot base; axis is the pellet's axis, either end"},
+          {"detections", list},
+          {"regions", r.regions},
+          {"latency_ms", r.latency_s * 1e3},
+          {"empty_reason", r.empty_reason}};
+}
+
+// The scan's height map with each detection drawn: its axis as a line, its end as a circle,
+// coloured by class (standing red, slanted green, lying blue), and its rank as dots.
+void WriteDetectionPng(const perception::Cloud& cloud, const perception::DetectResult& r,
+                       const hw::CellConfig& cfg, const std::filesystem::path& file) {
+  constexpr double kPixel = 0.0004;
+  const hw::BoatConfig& boat = cfg.boat;
+  const int w = static_cast<int>(boat.interior_length_m / kPixel);
+  const int h = static_cast<int>(boat.interior_width_m / kPixel);
+  std::vector<float> height(static_cast<std::size_t>(w) * static_cast<std::size_t>(h), -1.0f);
+  const hw::Pose X_BoatBase = boat.X_BaseBoat.inverse();
+  auto to_pixel = [&](const Eigen::Vector3d& p_Base, int* u, int* v) {
+    const Eigen::Vector3d q = X_BoatBase * p_Base;
+    *u = static_cast<int>((q.x() + 0.5 * boat.interior_length_m) / kPixel);
+    *v = static_cast<int>((0.5 * boat.interior_width_m - q.y()) / kPixel);
+    return *u >= 0 && *v >= 0 && *u < w && *v < h;
+  };
+  for (const Eigen::Vector3f& p : cloud.points_m) {
+    int u = 0;
+    int v = 0;
+    if (!to_pixel(p.cast<double>(), &u, &v)) continue;
+    float& cell = height[static_cast<std::size_t>(v) * static_cast<std::size_t>(w) +
+                         static_cast<std::size_t>(u)];
+    cell = std::max(cell, static_cast<float>((X_BoatBase * p.cast<double>()).z()));
+  }
+  std::vector<unsigned char> rgb(height.size() * 3, 0);
+  for (std::size_t i = 0; i < height.size(); ++i) {
+    if (height[i] < 0.0f) continue;
+    const auto g =
+        static_cast<unsigned char>(40 + 200 * std::clamp(height[i] / 0.045f, 0.0f, 1.0f));
+    rgb[3 * i] = rgb[3 * i + 1] = rgb[3 * i + 2] = g;
+  }
+  auto plot = [&](int u, int v, const std::array<unsigned char, 3>& c) {
+    if (u < 0 || v < 0 || u >= w || v >= h) return;
+    const std::size_t i =
+        static_cast<std::size_t>(v) * static_cast<std::size_t>(w) + static_cast<std::size_t>(u);
+    std::copy(c.begin(), c.end(), rgb.begin() + static_cast<std::ptrdiff_t>(3 * i));
+  };
+  const double radius = cfg.pellet.diameter_m / 2;
+  const double half = cfg.pellet.length_m / 2;
+  for (const perception::Detection& d : r.detections) {
+    const std::array<unsigned char, 3> colour = d.posture == perception::PelletPosture::kStanding
+                                                    ? std::array<unsigned char, 3>{255, 40, 40}
+                                                : d.posture == perception::PelletPosture::kSlanted
+                                                    ? std::array<unsigned char, 3>{40, 230, 40}
+                                                    : std::array<unsigned char, 3>{60, 120, 255};
+    // The axis, end to end.
+    for (int k = -50; k <= 50; ++k) {
+      int u = 0;
+      int v = 0;
+      if (to_pixel(d.centre_Base + (k / 50.0) * half * d.axis_Base, &u, &v)) plot(u, v, colour);
+    }
+    // The upper end's rim.
+    const Eigen::Vector3d a = d.axis_Base;
+    const Eigen::Vector3d e1 = a.unitOrthogonal();
+    const Eigen::Vector3d e2 = a.cross(e1);
+    for (int k = 0; k < 120; ++k) {
+      const double t = 2 * hw::kPi * k / 120.0;
+      int u = 0;
+      int v = 0;
+      if (to_pixel(d.centre_Base + half * a + radius * (std::cos(t) * e1 + std::sin(t) * e2), &u,
+                   &v))
+        plot(u, v, colour);
+    }
+    // The rank: that many dots beside the centre for the first five, one white dot for the rest.
+    int u0 = 0;
+    int v0 = 0;
+    if (!to_pixel(d.centre_Base, &u0, &v0)) continue;
+    const int dots = d.rank <= 5 ? d.rank : 1;
+    for (int k = 0; k < dots; ++k) {
+      for (int du = 0; du < 3; ++du)
+        for (int dv = 0; dv < 3; ++dv) plot(u0 - 4 * dots + 8 * k + du, v0 + dv, {255, 255, 255});
+    }
+  }
+  const unsigned error = lodepng_encode24_file(file.c_str(), rgb.data(), static_cast<unsigned>(w),
+                                               static_cast<unsigned>(h));
+  if (error) throw Error("cannot write " + file.string() + ": " + lodepng_error_text(error));
+}
+
+// Reads a saved scan: profiles.bin, poses.csv and the sweep windows of scan.json.
+perception::Cloud LoadScan(const std::filesystem::path& dir, const hw::CellConfig& cfg,
+                           perception::AssemblyStats* stats) {
+  const std::vector<hw::Profile> profiles = perception::ReadProfiles(dir / "profiles.bin");
+  const hw::PoseHistory poses = perception::ReadPosesCsv(dir / "poses.csv");
+  std::vector<std::pair<hw::Timestamp, hw::Timestamp>> windows;
+  const std::filesystem::path summary_file = dir / "scan.json";
+  std::ifstream in(summary_file);
+  if (in) {
+    try {
+      const nlohmann::json summary = nlohmann::json::parse(in);
+      for (const auto& lane : summary.at("lanes")) {
+        windows.emplace_back(hw::Timestamp(lane.at("sweep_begin_ns").get<std::int64_t>()),
+                             hw::Timestamp(lane.at("sweep_end_ns").get<std::int64_t>()));
+      }
+    } catch (const nlohmann::json::exception& e) {
+      throw Error(summary_file.string() + ": " + e.what());
+    }
+  }
+  return perception::AssembleCloud(profiles, poses, cfg.calibration, windows, stats);
+}
+
+struct DetectOptions {
+  std::string config;
+  std::string in;
+};
+
+int Detect(CliContext& ctx, const DetectOptions& o) {
+  const hw::CellConfig cfg = hw::LoadCellConfig(o.config);
+  const std::filesystem::path dir(o.in);
+  perception::AssemblyStats stats;
+  const perception::Cloud cloud = LoadScan(dir, cfg, &stats);
+  const perception::DetectResult r = perception::Detect(cloud, cfg.boat, cfg.pellet);
+  WriteText(dir / "detections.json", DetectionsJson(r).dump(2) + "\n");
+  WriteDetectionPng(cloud, r, cfg, dir / "detections.png");
+  char line[200];
+  std::snprintf(line, sizeof line,
+                "%zu pellets detected in %.1f ms (%d regions; %zu points from %zu profiles)\n",
+                r.detections.size(), r.latency_s * 1e3, r.regions, cloud.Size(),
+                stats.profiles_used);
+  ctx.out << line;
+  if (!r.empty_reason.empty()) ctx.out << "nothing found: " << r.empty_reason << "\n";
+  ctx.out << "wrote " << (dir / "detections.json").string() << ", "
+          << (dir / "detections.png").string() << "\n";
+  return kExitOk;
+}
+
+// ---- eval-perception ----------------------------------------------------------------------------
+
+struct EvalOptions : PileArgs {
+  int scenes = 20;
+  bool fixed_count = false;  // --pellets given: every scene has that many
+  int min_pellets = 60;
+  int max_pellets = 100;
+  std::string out;
+};
+
+double AxisErrorDeg(const Eigen::Vector3d& a, const Eigen::Vector3d& b) {
+  return hw::RadToDeg(std::acos(std::min(1.0, std::abs(a.normalized().dot(b.normalized())))));
+}
+
+double Percentile(std::vector<double> v, double q) {
+  if (v.empty()) return std::nan("");
+  std::sort(v.begin(), v.end());
+  const double at = q * static_cast<double>(v.size() - 1);
+  const std::size_t i = static_cast<std::size_t>(at);
+  const double f = at - static_cast<double>(i);
+  return i + 1 < v.size() ? v[i] * (1 - f) + v[i + 1] * f : v[i];
+}
+
+int EvalPerception(CliContext& ctx, const EvalOptions& o) {
+  const hw::CellConfig cfg = hw::LoadCellConfig(o.config);
+  const std::filesystem::path out = PrepareOutputFolder(o.out);
+  const double diameter = cfg.pellet.diameter_m;
+  int truth_half_visible = 0;
+  int found_half_visible = 0;
+  int detections = 0;
+  int correct = 0;
+  int class_right = 0;
+  int associated = 0;
+  std::vector<double> position_errors_mm;
+  std::vector<double> axis_errors_deg;
+  std::vector<double> latencies_ms;
+  nlohmann::json per_scene = nlohmann::json::array();
+  for (int k = 0; k < o.scenes; ++k) {
+    PileArgs pile = o;
+    pile.seed = o.seed + static_cast<std::uint64_t>(k);
+    // Pellet counts spread over the range, the same for the same seed.
+    if (!o.fixed_count) {
+      pile.pellets =
+          o.min_pellets +
+          static_cast<int>((pile.seed * 2654435761u) %
+                           static_cast<std::uint64_t>(o.max_pellets - o.min_pellets + 1));
+    }
+    twin::CellWorld world = MakePile(cfg, pile, ctx.err);
+    const TwinScan scan = RunTwinScan(cfg, world, {0.0, pile.seed}, nullptr);
+    const perception::DetectResult r = perception::Detect(scan.cloud, cfg.boat, cfg.pellet);
+    latencies_ms.push_back(r.latency_s * 1e3);
+    const std::vector<twin::PelletTruth> truth = world.Truth();
+    std::vector<bool> claimed(truth.size(), false);
+    int scene_correct = 0;
+    int scene_visible = 0;
+    int scene_found = 0;
+    std::vector<bool> found(truth.size(), false);
+    for (const perception::Detection& d : r.detections) {
+      ++detections;
+      // The nearest pellet not yet claimed.
+      int best = -1;
+      double best_m = 1e9;
+      for (std::size_t i = 0; i < truth.size(); ++i) {
+        const double e = (truth[i].X_BasePellet.translation() - d.centre_Base).norm();
+        if (!claimed[i] && e < best_m) {
+          best_m = e;
+          best = static_cast<int>(i);
+        }
+      }
+      if (best < 0 || best_m > 0.5 * diameter) continue;
+      const twin::PelletTruth& t = truth[static_cast<std::size_t>(best)];
+      claimed[static_cast<std::size_t>(best)] = true;
+      const double axis_deg = AxisErrorDeg(d.axis_Base, t.X_BasePellet.linear().col(2));
+      ++associated;
+      position_errors_mm.push_back(best_m * 1e3);
+      axis_errors_deg.push_back(axis_deg);
+      const bool same_class = std::string(perception::ToString(d.posture)) ==
+                              std::string(twin::ToString(t.pellet_class));
+      class_right += same_class;
+      if (best_m <= 0.1 * diameter && axis_deg <= 5.0) {
+        ++correct;
+        ++scene_correct;
+        found[static_cast<std::size_t>(best)] = true;
+      }
+    }
+    nlohmann::json missed = nlohmann::json::array();
+    for (std::size_t i = 0; i < truth.size(); ++i) {
+      if (truth[i].visible_fraction < 0.5 || !truth[i].inside_boat) continue;
+      ++scene_visible;
+      scene_found += found[i];
+      if (found[i]) continue;
+      // What came nearest, to tell a miss from a poor fit.
+      double nearest_m = 1e9;
+      double nearest_axis_deg = 0.0;
+      for (const perception::Detection& d : r.detections) {
+        const double e = (truth[i].X_BasePellet.translation() - d.centre_Base).norm();
+        if (e < nearest_m) {
+          nearest_m = e;
+          nearest_axis_deg = AxisErrorDeg(d.axis_Base, truth[i].X_BasePellet.linear().col(2));
+        }
+      }
+      const Eigen::Vector3d p = truth[i].X_BasePellet.translation() * 1e3;
+      missed.push_back({{"id", truth[i].id},
+                        {"class", std::string(twin::ToString(truth[i].pellet_class))},
+                        {"visible_fraction", truth[i].visible_fraction},
+                        {"position_mm", {p.x(), p.y(), p.z()}},
+                        {"nearest_detection_mm", nearest_m * 1e3},
+                        {"nearest_axis_error_deg", nearest_axis_deg}});
+    }
+    truth_half_visible += scene_visible;
+    found_half_visible += scene_found;
+    per_scene.push_back({{"seed", pile.seed},
+                         {"pellets", pile.pellets},
+                         {"half_visible", scene_visible},
+                         {"found", scene_found},
+                         {"detections", r.detections.size()},
+                         {"correct", scene_correct},
+                         {"latency_ms", r.latency_s * 1e3},
+                         {"missed", missed}});
+    char line[200];
+    std::snprintf(line, sizeof line,
+                  "scene %d/%d (seed %llu, %d pellets): %d of %d half-visible found, %zu "
+                  "detections, %d correct, %.1f ms\n",
+                  k + 1, o.scenes, static_cast<unsigned long long>(pile.seed), pile.pellets,
+                  scene_found, scene_visible, r.detections.size(), scene_correct,
+                  r.latency_s * 1e3);
+    ctx.err << line << std::flush;
+  }
+  const double recall = truth_half_visible ? double(found_half_visible) / truth_half_visible : 0.0;
+  const double precision = detections ? double(correct) / detections : 0.0;
+  const double class_accuracy = associated ? double(class_right) / associated : 0.0;
+  const nlohmann::json report = {
+      {"scenes", o.scenes},
+      {"first_seed", o.seed},
+      {"pellets_range", {o.min_pellets, o.max_pellets}},
+      {"layers", o.layers},
+      {"half_visible_pellets", truth_half_visible},
+      {"detections", detections},
+      {"recall", recall},
+      {"precision", precision},
+      {"position_error_mm",
+       {{"median", Percentile(position_errors_mm, 0.5)},
+        {"p95", Percentile(position_errors_mm, 0.95)}}},
+      {"axis_error_deg",
+       {{"median", Percentile(axis_errors_deg, 0.5)}, {"p95", Percentile(axis_errors_deg, 0.95)}}},
+      {"class_accuracy", class_accuracy},
+      {"latency_ms",
+       {{"median", Percentile(latencies_ms, 0.5)}, {"p95", Percentile(latencies_ms, 0.95)}}},
+      {"definitions",
+       "recall over pellets at least half visible from above; a detection is correct within "
+       "0.1 x diameter and 5 deg (axis modulo the end-for-end flip); errors and class accuracy "
+       "over detections within half a diameter of a pellet"},
+      {"per_scene", per_scene},
+  };
+  WriteText(out / "eval_perception.json", report.dump(2) + "\n");
+  char table[900];
+  std::snprintf(table, sizeof table,
+                "perception over %d scenes (seeds %llu..%llu, %d-%d pellets, %d layers):\n"
+                "  recall               %6.1f %%   (%d of %d half-visible pellets)\n"
+                "  precision            %6.1f %%   (%d of %d detections)\n"
+                "  position error       median %.3f mm, p95 %.3f mm\n"
+                "  axis error           median %.2f deg, p95 %.2f deg\n"
+                "  class accuracy       %6.1f %%\n"
+                "  latency              median %.1f ms, p95 %.1f ms\n",
+                o.scenes, static_cast<unsigned long long>(o.seed),
+                static_cast<unsigned long long>(o.seed + static_cast<std::uint64_t>(o.scenes) - 1),
+                o.min_pellets, o.max_pellets, o.layers, 100 * recall, found_half_visible,
+                truth_half_visible, 100 * precision, correct, detections,
+                Percentile(position_errors_mm, 0.5), Percentile(position_errors_mm, 0.95),
+                Percentile(axis_errors_deg, 0.5), Percentile(axis_errors_deg, 0.95),
+                100 * class_accuracy, Percentile(latencies_ms, 0.5),
+                Percentile(latencies_ms, 0.95));
+  ctx.out << table << "wrote " << (out / "eval_perception.json").string() << "\n";
+  return kExitOk;
+}
+
+}  // namespace
+
+void AddPerceptionCommands(CLI::App& app, CliContext& ctx) {
+  auto d = std::make_shared<DetectOptions>();
+  CLI::App* detect = app.add_subcommand(
+      "detect",
+      "Run perception on a saved scan (a binpick scan folder); write detections.json and "
+      "detections.png");
+  d->config = hw::DefaultConfigPath().string();
+  detect->add_option("--config", d->config, "cell configuration")->capture_default_str();
+  detect->add_option("--in", d->in, "the scan's folder")->required();
+  detect->callback(Guarded(ctx, [&ctx, d] { return Detect(ctx, *d); }));
+
+  auto e = std::make_shared<EvalOptions>();
+  CLI::App* eval = app.add_subcommand(
+      "eval-perception",
+      "Perception against the twin's ground truth over seeded scenes: recall, precision, pose "
+      "errors, class accuracy, latency");
+  e->config = hw::DefaultConfigPath().string();
+  e->layers = 3;
+  eval->add_option("--config", e->config, "cell configuration")->capture_default_str();
+  eval->add_option("--seed", e->seed, "the first scene's seed (scene k uses seed + k)")
+      ->capture_default_str();
+  CLI::Option* pellets = eval->add_option(
+      "--pellets", e->pellets, "pellets in every scene (default: spread over --min/--max-pellets)");
+  pellets->check(CLI::Range(1, twin::kMaxPellets));
+  eval->add_option("--layers", e->layers, "levels the pellets fall from (1 to 3)")
+      ->check(CLI::Range(1, 3))
+      ->capture_default_str();
+  eval->add_option("--scenes", e->scenes, "how many scenes")
+      ->check(CLI::Range(1, 1000))
+      ->capture_default_str();
+  eval->add_option("--min-pellets", e->min_pellets, "fewest pellets in a scene")
+      ->check(CLI::Range(1, twin::kMaxPellets))
+      ->capture_default_str();
+  eval->add_option("--max-pellets", e->max_pellets, "most pellets in a scene")
+      ->check(CLI::Range(1, twin::kMaxPellets))
+      ->capture_default_str();
+  eval->add_option("--out", e->out, "where eval_perception.json goes")
+      ->default_val("out/eval")
+      ->capture_default_str();
+  eval->callback(Guarded(ctx, [&ctx, e, pellets] {
+    e->fixed_count = pellets->count() > 0;
+    if (e->fixed_count) e->min_pellets = e->max_pellets = e->pellets;
+    if (e->max_pellets < e->min_pellets)
+      throw ConfigError("--max-pellets must be at least --min-pellets");
+    return EvalPerception(ctx, *e);
+  }));
+}
+
+}  // namespace binpick::control::internal

@@ -1,0 +1,49 @@
+// One scan on the twin, as the cell makes it: the camera image from the camera home pose, then
+// a laser sweep of the boat in lanes; the profiles, the pose stream and the assembled cloud.
+// Private to control/; only in builds with the twin.
+#pragma once
+
+#include <cstdint>
+#include <ostream>
+#include <utility>
+#include <vector>
+
+#include <binpick/hw/camera.hpp>
+#include <binpick/hw/cell_config.hpp>
+#include <binpick/hw/robot.hpp>
+#include <binpick/perception/cloud.hpp>
+#include <binpick/twin/cell_world.hpp>
+#include <binpick/twin/sim_scanner.hpp>
+
+namespace binpick::control::internal {
+
+struct TwinScanOptions {
+  double latency_ms = 0.0;  // the twin scanner's clock ahead of the pose clock
+  std::uint64_t seed = 1;   // of the sensors' noise
+};
+
+struct TwinScan {
+  hw::Image image;
+  hw::Pose X_BaseCamera = hw::Pose::Identity();  // where the camera was for it
+  std::vector<hw::ScanCommand> plan;             // the lanes
+  std::vector<hw::Profile> profiles;
+  std::vector<std::pair<hw::Timestamp, hw::Timestamp>> windows;  // each lane's sweep
+  hw::PoseHistory poses{0, std::chrono::milliseconds(100)};
+  perception::Cloud cloud;
+  perception::AssemblyStats stats;
+  std::uint64_t lost_profiles = 0;
+  hw::ScannerInfo scanner;
+};
+
+/// The sweep of the boat: parallel lanes along its x, the floor `standoff_m` from the scanner,
+/// lanes close enough that their laser lines overlap `top_m` above the floor.
+std::vector<hw::ScanCommand> PlanBoatScan(const hw::CellConfig& cfg,
+                                          const twin::LaserOptions& laser, double standoff_m,
+                                          double top_m);
+
+/// Runs the scan on `world` (a simulated robot, camera and scanner made for it); progress lines
+/// go to `err` when it is not null. Throws binpick::Error when the robot cannot do it.
+TwinScan RunTwinScan(const hw::CellConfig& cfg, twin::CellWorld& world,
+                     const TwinScanOptions& options, std::ostream* err);
+
+}  // namespace binpick::control::internal
