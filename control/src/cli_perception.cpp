@@ -236,8 +236,19 @@ int EvalPerception(CliContext& ctx, const EvalOptions& o) {
     int scene_visible = 0;
     int scene_found = 0;
     std::vector<bool> found(truth.size(), false);
+    nlohmann::json wrong = nlohmann::json::array();
     for (const perception::Detection& d : r.detections) {
       ++detections;
+      const auto note_wrong = [&](double nearest_m, double axis_deg) {
+        const Eigen::Vector3d c = d.centre_Base * 1e3;
+        wrong.push_back({{"rank", d.rank},
+                         {"class", std::string(perception::ToString(d.posture))},
+                         {"position_mm", {c.x(), c.y(), c.z()}},
+                         {"nearest_pellet_mm", nearest_m * 1e3},
+                         {"axis_error_deg", axis_deg},
+                         {"coverage", d.coverage},
+                         {"fit_rms_mm", d.fit_rms_m * 1e3}});
+      };
       // The nearest pellet not yet claimed.
       int best = -1;
       double best_m = 1e9;
@@ -248,7 +259,10 @@ int EvalPerception(CliContext& ctx, const EvalOptions& o) {
           best = static_cast<int>(i);
         }
       }
-      if (best < 0 || best_m > 0.5 * diameter) continue;
+      if (best < 0 || best_m > 0.5 * diameter) {
+        note_wrong(best_m, 90.0);
+        continue;
+      }
       const twin::PelletTruth& t = truth[static_cast<std::size_t>(best)];
       claimed[static_cast<std::size_t>(best)] = true;
       const double axis_deg = AxisErrorDeg(d.axis_Base, t.X_BasePellet.linear().col(2));
@@ -262,6 +276,8 @@ int EvalPerception(CliContext& ctx, const EvalOptions& o) {
         ++correct;
         ++scene_correct;
         found[static_cast<std::size_t>(best)] = true;
+      } else {
+        note_wrong(best_m, axis_deg);
       }
     }
     nlohmann::json missed = nlohmann::json::array();
@@ -297,7 +313,8 @@ int EvalPerception(CliContext& ctx, const EvalOptions& o) {
                          {"detections", r.detections.size()},
                          {"correct", scene_correct},
                          {"latency_ms", r.latency_s * 1e3},
-                         {"missed", missed}});
+                         {"missed", missed},
+                         {"wrong", wrong}});
     char line[200];
     std::snprintf(line, sizeof line,
                   "scene %d/%d (seed %llu, %d pellets): %d of %d half-visible found, %zu "

@@ -507,7 +507,35 @@ std::vector<Detection> FitEnds(const Region& r, const hw::PelletConfig& pellet, 
 }
 
 // A curved region: a pellet's side.
-std::optional<Detection> FitSide(const Region& r, const hw::PelletConfig& pellet,
+// Whether the pellet's side ends at its end face where the region stops at `t` along the axis
+// (beyond it, the height map drops away or is empty), rather than disappearing under something.
+bool EndIsFree(const HeightMap& m, const Region& r, const Eigen::Vector3d& c,
+               const Eigen::Vector3d& a, double t, double outward) {
+  double top = -1.0;
+  for (const Eigen::Vector3d& p : r.points)
+    if (std::abs((p - c).dot(a) - t) < 0.8e-3) top = std::max(top, p.z());
+  if (top < 0) return false;
+  Eigen::Vector3d across = a.cross(Eigen::Vector3d::UnitZ());
+  if (across.norm() < 1e-6) return false;
+  across.normalize();
+  int free = 0;
+  int total = 0;
+  for (const double beyond : {0.8e-3, 1.6e-3}) {
+    for (const double side : {-2e-3, -1e-3, 0.0, 1e-3, 2e-3}) {
+      const Eigen::Vector3d q = c + (t + outward * beyond) * a + side * across;
+      const int u = static_cast<int>(std::floor((q.x() - m.x0) / m.cell));
+      const int v = static_cast<int>(std::floor((q.y() - m.y0) / m.cell));
+      if (!m.Inside(u, v)) continue;
+      ++total;
+      const float z = m.z[m.Index(u, v)];
+      free += std::isnan(z) || z < top - 1.5e-3;
+    }
+  }
+  return total > 0 && free >= (total * 7) / 10;
+}
+
+std::optional<Detection> FitSide(const HeightMap& m, const Region& r,
+                                 const hw::PelletConfig& pellet,
                                  const Eigen::Vector3d& axis_guess) {
   const double radius = pellet.diameter_m / 2;
   const std::size_t n = r.points.size();
@@ -565,7 +593,13 @@ std::optional<Detection> FitSide(const Region& r, const hw::PelletConfig& pellet
   if (seen_length > pellet.length_m + 2e-3 || rms > 0.5e-3) return std::nullopt;
   Detection d;
   d.axis_Base = a;
-  d.centre_Base = c + 0.5 * (t_min + t_max) * a;
+  // Along the axis: from an end that is seen to end there, when only one is; else the middle.
+  const bool low_free = EndIsFree(m, r, c, a, t_min, -1.0);
+  const bool high_free = EndIsFree(m, r, c, a, t_max, +1.0);
+  double t_centre = 0.5 * (t_min + t_max);
+  if (high_free && !low_free) t_centre = t_max - 0.5 * pellet.length_m;
+  if (low_free && !high_free) t_centre = t_min + 0.5 * pellet.length_m;
+  d.centre_Base = c + t_centre * a;
   Eigen::Vector3d up = Eigen::Vector3d::UnitZ() - a.z() * a;
   up = up.norm() > 1e-6 ? up.normalized() : e1;
   d.grasp_Base = d.centre_Base + radius * up;
@@ -618,7 +652,7 @@ DetectResult Detect(const Cloud& cloud, const hw::BoatConfig& boat, const hw::Pe
     const Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> eig(S);
     if (planar[k] || eig.eigenvalues()(2) > 0.985) {
       for (const Detection& d : FitEnds(r, pellet, o.cell_m)) candidates.push_back({d});
-    } else if (std::optional<Detection> d = FitSide(r, pellet, eig.eigenvectors().col(0))) {
+    } else if (std::optional<Detection> d = FitSide(m, r, pellet, eig.eigenvectors().col(0))) {
       candidates.push_back({*d});
     }
   }
