@@ -9,6 +9,7 @@ add_executable(binpick_unit_tests
   hw/pose_test.cpp
   control/cli_test.cpp
   perception/cloud_test.cpp
+  perception/detect_test.cpp
 )
 target_link_libraries(binpick_unit_tests PRIVATE binpick::hw binpick::perception binpick::control binpick_flags
                                                  GTest::gtest GTest::gtest_main)

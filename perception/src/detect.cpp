@@ -1,4 +1,5 @@
 #include <algorithm>
+#include <array>
 #include <chrono>
 #include <cmath>
 #include <deque>
@@ -54,8 +55,13 @@ struct HeightMap {
   }
   bool Inside(int u, int v) const { return u >= 0 && v >= 0 && u < w && v < h; }
   bool Valid(int u, int v) const { return Inside(u, v) && !std::isnan(z[Index(u, v)]); }
+  std::vector<Eigen::Vector2f> xy;  // where in the cell that point is (the centre if filled)
   Eigen::Vector3d Point(int u, int v) const {
-    return {x0 + (u + 0.5) * cell, y0 + (v + 0.5) * cell, static_cast<double>(z[Index(u, v)])};
+    const std::size_t i = Index(u, v);
+    if (std::isnan(xy[i].x()))
+      return {x0 + (u + 0.5) * cell, y0 + (v + 0.5) * cell, static_cast<double>(z[i])};
+    return {static_cast<double>(xy[i].x()), static_cast<double>(xy[i].y()),
+            static_cast<double>(z[i])};
   }
 };
 
@@ -70,6 +76,9 @@ HeightMap MakeHeightMap(const Cloud& cloud, const hw::BoatConfig& boat, const De
   m.y0 = -half_w;
   const std::size_t n = static_cast<std::size_t>(m.w) * static_cast<std::size_t>(m.h);
   m.z.assign(n, kEmpty);
+  // The point's own position, not the cell's centre: a cell-sized quantisation of the rims
+  // would shift the fitted ends by tenths of a millimetre.
+  m.xy.assign(n, Eigen::Vector2f(kEmpty, kEmpty));
   const Eigen::Isometry3f X_BoatBase = boat.X_BaseBoat.inverse().cast<float>();
   for (const Eigen::Vector3f& p : cloud.points_m) {
     if (!p.allFinite()) continue;
@@ -79,7 +88,10 @@ HeightMap MakeHeightMap(const Cloud& cloud, const hw::BoatConfig& boat, const De
     const int v = static_cast<int>(std::floor((q.y() - m.y0) / m.cell));
     if (!m.Inside(u, v)) continue;  // outside the interior, or at a wall
     float& cell = m.z[m.Index(u, v)];
-    if (std::isnan(cell) || q.z() > cell) cell = q.z();
+    if (std::isnan(cell) || q.z() > cell) {
+      cell = q.z();
+      m.xy[m.Index(u, v)] = q.head<2>();
+    }
   }
   // The sweep leaves a profile every v / rate along it (0.5 mm at 50 mm/s and 100 Hz): columns
   // of cells between profiles stay empty. A gap of one or two cells between two of the same
@@ -219,15 +231,25 @@ std::vector<bool> GrowRegions(HeightMap& m, const DetectOptions& o) {
     for (int k = 0; k < 4; ++k)
       if (m.Inside(u + du[k], v + dv[k])) visit(m.Index(u + du[k], v + dv[k]));
   };
-  auto attach_rim = [&](const std::vector<std::size_t>& members, int id) {
-    // Edge cells next to the region at its height join it (once, not grown from).
-    for (const std::size_t i : members) {
-      neighbours(i, [&](std::size_t j) {
-        if (m.label[j] >= 0 || !m.edge[j] || std::isnan(m.z[j])) return;
-        if (std::abs(m.z[j] - m.z[i]) > step) return;
-        if (m.normal[j].squaredNorm() > 0.5f && m.normal[j].dot(m.normal[i]) < cos_local) return;
-        m.label[j] = id;
-      });
+  auto attach_rim = [&](const std::vector<std::size_t>& members, int id, bool plane) {
+    // Edge cells next to the region at its height join it (not grown from): on a plane the band
+    // of edge cells round it, whatever their normals (those of rim cells lean over the edge), on
+    // a curved surface one layer whose normals agree.
+    std::vector<std::size_t> layer = members;
+    for (int depth = 0; depth < (plane ? 3 : 1) && !layer.empty(); ++depth) {
+      std::vector<std::size_t> added;
+      for (const std::size_t i : layer) {
+        neighbours(i, [&](std::size_t j) {
+          if (m.label[j] >= 0 || !m.edge[j] || std::isnan(m.z[j])) return;
+          if (std::abs(m.z[j] - m.z[i]) > step) return;
+          if (!plane && m.normal[j].squaredNorm() > 0.5f &&
+              m.normal[j].dot(m.normal[i]) < cos_local)
+            return;
+          m.label[j] = id;
+          added.push_back(j);
+        });
+      }
+      layer.swap(added);
     }
   };
   const double min_width = o.min_end_width_m;
@@ -285,7 +307,7 @@ std::vector<bool> GrowRegions(HeightMap& m, const DetectOptions& o) {
         }
       }
       planar.push_back(pass == 0);
-      attach_rim(members, id);
+      attach_rim(members, id, pass == 0);
     }
   }
   return planar;
@@ -314,6 +336,44 @@ Eigen::Vector2d FitCircle(const std::vector<Eigen::Vector2d>& p, double r, Eigen
   for (const Eigen::Vector2d& q : p) sum += std::pow((q - c).norm() - r, 2);
   *rms = p.empty() ? 0.0 : std::sqrt(sum / static_cast<double>(p.size()));
   return c;
+}
+
+// Gauss-Newton for the centre and radius of a circle through 2D points.
+Eigen::Vector2d FitCircleFreeRadius(const std::vector<Eigen::Vector2d>& p, Eigen::Vector2d c,
+                                    double* radius, double* rms) {
+  double r = *radius;
+  for (int iteration = 0; iteration < 20; ++iteration) {
+    Eigen::Matrix3d JtJ = Eigen::Matrix3d::Zero();
+    Eigen::Vector3d Jtr = Eigen::Vector3d::Zero();
+    for (const Eigen::Vector2d& q : p) {
+      const Eigen::Vector2d d = q - c;
+      const double dist = d.norm();
+      if (dist < 1e-9) continue;
+      const Eigen::Vector3d J(-d.x() / dist, -d.y() / dist, -1.0);
+      JtJ += J * J.transpose();
+      Jtr += J * (dist - r);
+    }
+    const Eigen::Vector3d step = JtJ.ldlt().solve(-Jtr);
+    if (!step.allFinite()) break;
+    c += step.head<2>();
+    r += step.z();
+    if (step.norm() < 1e-8) break;
+  }
+  double sum = 0.0;
+  for (const Eigen::Vector2d& q : p) sum += std::pow((q - c).norm() - r, 2);
+  *rms = p.empty() ? 0.0 : std::sqrt(sum / static_cast<double>(p.size()));
+  *radius = r;
+  return c;
+}
+
+// The fraction of the directions round c that the points cover (in 10 deg sectors).
+double ArcCoverage(const std::vector<Eigen::Vector2d>& p, const Eigen::Vector2d& c) {
+  std::array<bool, 36> seen{};
+  for (const Eigen::Vector2d& q : p) {
+    const double a = std::atan2(q.y() - c.y(), q.x() - c.x()) + hw::kPi;
+    seen[static_cast<std::size_t>(std::min(35.0, a / (2 * hw::kPi) * 36.0))] = true;
+  }
+  return static_cast<double>(std::count(seen.begin(), seen.end(), true)) / 36.0;
 }
 
 // An orthonormal pair spanning the plane normal to a.
@@ -496,7 +556,18 @@ std::vector<Detection> FitEnds(const Region& r, const hw::PelletConfig& pellet, 
     }
     if (near.size() < 8) break;
     double rms = 0.0;
-    const Eigen::Vector2d c = FitCircle(near, radius, centre, &rms);
+    Eigen::Vector2d c = FitCircle(near, radius, centre, &rms);
+    // With the rim seen nearly all round, its own radius is free: the rim cells lie a fraction
+    // of a cell inside the true edge, which would bias a fixed-radius fit of a partial rim.
+    if (ArcCoverage(near, c) > 0.75) {
+      double free_radius = radius;
+      double free_rms = 0.0;
+      const Eigen::Vector2d free_c = FitCircleFreeRadius(near, c, &free_radius, &free_rms);
+      if (std::abs(free_radius - radius) < 0.6e-3 && (free_c - c).norm() < 1e-3) {
+        c = free_c;
+        rms = free_rms;
+      }
+    }
     for (const std::size_t k : near_index) used[k] = true;
     if (rms > 0.4e-3) continue;
     out.push_back(make(c, rms));
