@@ -65,7 +65,21 @@ add_executable(binpick_bench
 )
 target_link_libraries(binpick_bench PRIVATE binpick::hw binpick_flags benchmark::benchmark)
 if(BINPICK_WITH_TWIN)
-  target_sources(binpick_bench PRIVATE bench/twin_bench.cpp bench/sensor_bench.cpp)
+  target_sources(binpick_bench PRIVATE bench/twin_bench.cpp bench/sensor_bench.cpp
+                                       bench/perception_bench.cpp bench/pcl_baseline.cpp)
+  # PCL only for the baseline pipeline, and only in its file's target; its headers as system
+  # headers (their warnings are not ours).
+  # (Found by hand: Debian 12's PCLConfig.cmake pulls in all of VTK, whose targets name MPI.)
+  find_path(PCL_INCLUDE_DIR pcl/point_cloud.h PATH_SUFFIXES pcl-1.13 REQUIRED)
+  set(binpick_pcl_libraries)
+  foreach(module common filters features search kdtree octree sample_consensus segmentation)
+    find_library(PCL_${module}_LIBRARY pcl_${module} REQUIRED)
+    list(APPEND binpick_pcl_libraries ${PCL_${module}_LIBRARY})
+  endforeach()
+  find_library(LZ4_LIBRARY lz4 REQUIRED)  # FLANN's headers use it
+  target_include_directories(binpick_bench SYSTEM PRIVATE ${PCL_INCLUDE_DIR})
+  target_link_libraries(binpick_bench PRIVATE ${binpick_pcl_libraries} ${LZ4_LIBRARY}
+                                              binpick::perception)
   target_link_libraries(binpick_bench PRIVATE binpick::twin)
   target_compile_definitions(binpick_bench PRIVATE BINPICK_SCENES_DIR="${BINPICK_SCENES_DIR}")
   target_include_directories(binpick_bench PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})

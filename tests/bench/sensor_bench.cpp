@@ -36,8 +36,8 @@ const twin::CellWorld& Pile(int pellets) {
   return it->second;
 }
 
-// 1,000 profiles along the boat's centre line, the scanner 117 mm above its floor (the sweep
-// binpick scan makes), 1,280 points each.
+// 1,000 profiles along the boat's centre line, the scanner 117 mm above its floor and its line
+// across the boat (a lane of the sweep binpick scan makes), 1,280 points each.
 void Sweep(benchmark::State& state, int pellets) {
   const twin::CellWorld& world = Pile(pellets);
   const hw::ScannerModelInfo& model = hw::KnownScannerModels().front();
@@ -49,7 +49,7 @@ void Sweep(benchmark::State& state, int pellets) {
     valid = 0;
     for (int k = 0; k < 1000; ++k) {
       const hw::Pose X_BaseScanner =
-          Config().boat.X_BaseBoat * hw::FromKuka({-135.0 + 0.27 * k, 0, 117, 0, 0, 180});
+          Config().boat.X_BaseBoat * hw::FromKuka({-135.0 + 0.27 * k, 0, 117, 90, 0, 180});
       for (const hw::ProfilePoint& p : laser.Measure(X_BaseScanner, 1e-3, rng)) valid += p.Valid();
     }
   }
