@@ -142,6 +142,8 @@ int Scan(CliContext& ctx, const ScanOptions& o) {
       {"profiles_lost", scan.lost_profiles},
       {"profiles_assembled", stats.profiles_used},
       {"profiles_without_pose", stats.profiles_without_pose},
+      {"profiles_out_of_order", stats.profiles_out_of_order},
+      {"profile_counter_gaps", stats.counter_gaps},
       {"cloud_points", cloud.Size()},
       {"poses", poses.Size()},
       {"simulated_s", world.Time()},

@@ -4,6 +4,7 @@
 #include <cstdio>
 #include <cstring>
 #include <fstream>
+#include <optional>
 #include <string>
 
 #include <binpick/hw/errors.hpp>
@@ -66,8 +67,21 @@ Cloud AssembleCloud(const std::vector<hw::Profile>& profiles, const hw::PoseHist
   const hw::Pose X_TcpScanner = calibration.X_FlangeTcp.inverse() * calibration.X_FlangeScanner;
   const hw::Timestamp offset =
       std::chrono::duration_cast<hw::Timestamp>(calibration.scanner_time_offset);
+  std::optional<hw::Timestamp> last_stamp;
+  std::optional<std::uint32_t> last_counter;
   for (std::size_t k = 0; k < profiles.size(); ++k) {
     const hw::Profile& profile = profiles[k];
+    if (last_counter) {
+      const std::uint32_t expected = (*last_counter + 1) & 0xFFFFFFu;
+      const std::uint32_t gap = (profile.counter - expected) & 0xFFFFFFu;
+      if (gap < 0x800000u) s.counter_gaps += gap;  // (a counter going back is not a gap)
+    }
+    last_counter = profile.counter & 0xFFFFFFu;
+    if (last_stamp && profile.stamp <= *last_stamp) {
+      ++s.profiles_out_of_order;
+      continue;
+    }
+    last_stamp = profile.stamp;
     const hw::Timestamp t = profile.stamp - offset;
     if (!InWindows(t, windows)) {
       ++s.profiles_outside_window;

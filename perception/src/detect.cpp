@@ -143,6 +143,27 @@ HeightMap MakeHeightMap(const Cloud& cloud, const hw::BoatConfig& boat, const De
     }
     m.z.swap(filled);
   }
+  // Outliers: a cell that stands alone, or apart from every neighbour it has, is dropped.
+  filled = m.z;
+  for (int v = 1; v + 1 < m.h; ++v) {
+    for (int u = 1; u + 1 < m.w; ++u) {
+      const float z0 = m.z[m.Index(u, v)];
+      if (std::isnan(z0)) continue;
+      int neighbours = 0;
+      int agree = 0;
+      for (int dv = -1; dv <= 1; ++dv) {
+        for (int du = -1; du <= 1; ++du) {
+          if (!du && !dv) continue;
+          const float zn = m.z[m.Index(u + du, v + dv)];
+          if (std::isnan(zn)) continue;
+          ++neighbours;
+          agree += std::abs(zn - z0) <= 2.0f * step;
+        }
+      }
+      if (neighbours == 0 || agree == 0) filled[m.Index(u, v)] = kEmpty;
+    }
+  }
+  m.z.swap(filled);
   return m;
 }
 

@@ -86,9 +86,9 @@ TEST(AssembleCloud, TheCalibratedTimeOffsetTakesProfilesToThePoseClock) {
 TEST(AssembleCloud, ProfilesWithoutAPoseOrOutsideTheSweepAreCountedNotGuessed) {
   const hw::PoseHistory poses = Sweep(1.0);
   const std::vector<hw::Profile> profiles = {
+      OnePointProfile(-1.0, 0.0f, 0.1f),  // before the sweep
       OnePointProfile(0.2, 0.0f, 0.1f), OnePointProfile(0.6, 0.0f, 0.1f),
-      OnePointProfile(5.0, 0.0f, 0.1f),  // after the pose stream
-      OnePointProfile(-1.0, 0.0f, 0.1f)};
+      OnePointProfile(5.0, 0.0f, 0.1f)};  // after the pose stream
   AssemblyStats stats;
   const Cloud cloud = AssembleCloud(profiles, poses, TestCalibration(),
                                     {{hw::FromSeconds(0.5), hw::FromSeconds(10.0)}}, &stats);
@@ -97,6 +97,27 @@ TEST(AssembleCloud, ProfilesWithoutAPoseOrOutsideTheSweepAreCountedNotGuessed) {
   EXPECT_EQ(stats.profiles_outside_window, 2u);  // 0.2 s and -1 s
   EXPECT_EQ(stats.profiles_without_pose, 1u);    // 5 s
   EXPECT_EQ(stats.points, 1u);
+}
+
+TEST(AssembleCloud, ProfilesOutOfOrderAndLostOnesAreReported) {
+  std::vector<hw::Profile> profiles;
+  for (const auto& [stamp, counter] :
+       std::vector<std::pair<double, std::uint32_t>>{{0.10, 0xFFFFFE},
+                                                     {0.11, 0xFFFFFF},
+                                                     {0.12, 0},
+                                                     {0.15, 3},  // 1 and 2 lost
+                                                     {0.14, 4},  // stamped too early
+                                                     {0.16, 5}}) {
+    hw::Profile p = OnePointProfile(stamp, 0.0f, 0.1f);
+    p.counter = counter;
+    profiles.push_back(p);
+  }
+  AssemblyStats stats;
+  const Cloud cloud = AssembleCloud(profiles, Sweep(1.0), TestCalibration(), {}, &stats);
+  EXPECT_EQ(stats.counter_gaps, 2u);  // across the 24-bit wrap too
+  EXPECT_EQ(stats.profiles_out_of_order, 1u);
+  EXPECT_EQ(stats.profiles_used, 5u);
+  EXPECT_EQ(cloud.Size(), 5u);
 }
 
 class ScanFiles : public ::testing::Test {

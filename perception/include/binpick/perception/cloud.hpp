@@ -31,11 +31,14 @@ struct AssemblyStats {
   std::size_t profiles_used = 0;
   std::size_t profiles_without_pose = 0;  // stamped outside the pose stream (or in a gap)
   std::size_t profiles_outside_window = 0;
+  std::size_t profiles_out_of_order = 0;  // stamped at or before the one before: left out
+  std::size_t counter_gaps = 0;           // profiles the device's counter says were lost
   std::size_t points = 0;
 };
 
 /// Assembles the profiles whose pose-clock time lies in one of `windows` ([begin, end] pairs on
-/// the pose clock; empty: all profiles). Profiles without a pose are counted, not guessed.
+/// the pose clock; empty: all profiles). Profiles without a pose are counted, not guessed; so
+/// are profiles out of order (left out) and gaps in the device's 24-bit counter.
 Cloud AssembleCloud(const std::vector<hw::Profile>& profiles, const hw::PoseHistory& X_BaseTcp,
                     const hw::Calibration& calibration,
                     const std::vector<std::pair<hw::Timestamp, hw::Timestamp>>& windows = {},
