@@ -413,13 +413,18 @@ void AddPerceptionCommands(CLI::App& app, CliContext& ctx) {
   eval->add_option("--out", e->out, "where eval_perception.json goes")
       ->default_val("out/eval")
       ->capture_default_str();
-  eval->callback(Guarded(ctx, [&ctx, e, pellets] {
+  eval->callback([&ctx, e, pellets] {
     e->fixed_count = pellets->count() > 0;
     if (e->fixed_count) e->min_pellets = e->max_pellets = e->pellets;
-    if (e->max_pellets < e->min_pellets)
-      throw ConfigError("--max-pellets must be at least --min-pellets");
-    return EvalPerception(ctx, *e);
-  }));
+    if (e->max_pellets < e->min_pellets) {
+      ctx.err << "binpick eval-perception: --max-pellets " << e->max_pellets
+              << " is below --min-pellets " << e->min_pellets << "\nRun with --help for more "
+              << "information.\n";
+      ctx.exit_code = kExitUsage;
+      return;
+    }
+    Guarded(ctx, [&ctx, e] { return EvalPerception(ctx, *e); })();
+  });
 }
 
 }  // namespace binpick::control::internal

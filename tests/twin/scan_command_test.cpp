@@ -130,6 +130,27 @@ TEST(ScanCommand, WritesTheScanAndItsCloudLiesOnThePile) {
   EXPECT_LT(worst_m, 0.3e-3);
   EXPECT_GT(pellet_points, 100);
 
+  // Perception on the saved scan finds the pellets of the ground truth.
+  ASSERT_EQ(RunCli({"detect", "--config", config, "--in", out.string()}, stdout_text, stderr_text),
+            kExitOk)
+      << stderr_text.str();
+  std::ifstream detections_file(out / "detections.json");
+  const nlohmann::json detections = nlohmann::json::parse(detections_file);
+  int near_truth = 0;
+  for (const auto& d : detections["detections"]) {
+    for (const auto& p : truth["pellets"]) {
+      const double e =
+          std::hypot(d["position_mm"][0].get<double>() - p["position_mm"][0].get<double>(),
+                     d["position_mm"][1].get<double>() - p["position_mm"][1].get<double>(),
+                     d["position_mm"][2].get<double>() - p["position_mm"][2].get<double>());
+      near_truth += e < 1.2;
+    }
+  }
+  EXPECT_GE(detections["detections"].size(), 12u);
+  EXPECT_EQ(near_truth, static_cast<int>(detections["detections"].size()))
+      << "every detection within 0.1 diameter of a pellet";
+  EXPECT_TRUE(std::filesystem::exists(out / "detections.png"));
+
   // The same seed gives the same scan and the same image, to the byte.
   const auto again = out / "again";
   ASSERT_EQ(RunCli({"scan", "--pellets", "15", "--seed", "2", "--layers", "2", "--config", config,
@@ -145,6 +166,35 @@ TEST(ScanCommand, WritesTheScanAndItsCloudLiesOnThePile) {
     EXPECT_TRUE(read(out / file) == read(again / file)) << file << " differs between two runs";
   }
   std::filesystem::remove_all(out);
+}
+
+TEST(EvalPerceptionCommand, ReportsTheMetricsOfREFERENCE) {
+  const auto out = std::filesystem::temp_directory_path() /
+                   ("binpick_eval_command_test_" + std::to_string(::getpid()));
+  std::ostringstream o;
+  std::ostringstream e;
+  ASSERT_EQ(
+      RunCli({"eval-perception", "--scenes", "1", "--seed", "4", "--pellets", "25", "--layers", "2",
+              "--config", std::string(BINPICK_SCENES_DIR) + "/cell.yaml", "--out", out.string()},
+             o, e),
+      kExitOk)
+      << e.str();
+  EXPECT_NE(o.str().find("recall"), std::string::npos) << o.str();
+  std::ifstream f(out / "eval_perception.json");
+  const nlohmann::json report = nlohmann::json::parse(f);
+  EXPECT_GT(report["half_visible_pellets"].get<int>(), 15);
+  EXPECT_GT(report["recall"].get<double>(), 0.9);
+  EXPECT_GT(report["precision"].get<double>(), 0.9);
+  EXPECT_LT(report["position_error_mm"]["median"].get<double>(), 0.5);
+  EXPECT_LT(report["axis_error_deg"]["median"].get<double>(), 1.5);
+  ASSERT_EQ(report["per_scene"].size(), 1u);
+  EXPECT_EQ(report["per_scene"][0]["pellets"], 25);
+  std::filesystem::remove_all(out);
+  std::ostringstream o2;
+  std::ostringstream e2;
+  EXPECT_EQ(RunCli({"eval-perception", "--min-pellets", "50", "--max-pellets", "40"}, o2, e2),
+            kExitUsage)
+      << e2.str();
 }
 
 }  // namespace
