@@ -66,9 +66,12 @@ void WriteDetectionPng(const perception::Cloud& cloud, const perception::DetectR
   const hw::Pose X_BoatBase = boat.X_BaseBoat.inverse();
   auto to_pixel = [&](const Eigen::Vector3d& p_Base, int* u, int* v) {
     const Eigen::Vector3d q = X_BoatBase * p_Base;
-    *u = static_cast<int>((q.x() + 0.5 * boat.interior_length_m) / kPixel);
-    *v = static_cast<int>((0.5 * boat.interior_width_m - q.y()) / kPixel);
-    return *u >= 0 && *v >= 0 && *u < w && *v < h;
+    const double fu = std::floor((q.x() + 0.5 * boat.interior_length_m) / kPixel);
+    const double fv = std::floor((0.5 * boat.interior_width_m - q.y()) / kPixel);
+    if (!(fu >= 0 && fv >= 0 && fu < w && fv < h)) return false;
+    *u = static_cast<int>(fu);
+    *v = static_cast<int>(fv);
+    return true;
   };
   for (const Eigen::Vector3f& p : cloud.points_m) {
     int u = 0;
@@ -134,7 +137,7 @@ void WriteDetectionPng(const perception::Cloud& cloud, const perception::DetectR
 
 // Reads a saved scan: profiles.bin, poses.csv and the sweep windows of scan.json.
 perception::Cloud LoadScan(const std::filesystem::path& dir, const hw::CellConfig& cfg,
-                           perception::AssemblyStats* stats) {
+                           perception::AssemblyStats* stats, std::ostream& err) {
   const std::vector<hw::Profile> profiles = perception::ReadProfiles(dir / "profiles.bin");
   const hw::PoseHistory poses = perception::ReadPosesCsv(dir / "poses.csv");
   std::vector<std::pair<hw::Timestamp, hw::Timestamp>> windows;
@@ -150,6 +153,10 @@ perception::Cloud LoadScan(const std::filesystem::path& dir, const hw::CellConfi
     } catch (const nlohmann::json::exception& e) {
       throw Error(summary_file.string() + ": " + e.what());
     }
+  } else {
+    err << "warning: no " << summary_file.string()
+        << ": its sweep windows are unknown, so every profile is used, those taken while the "
+           "robot moved between lanes too\n";
   }
   return perception::AssembleCloud(profiles, poses, cfg.calibration, windows, stats);
 }
@@ -163,7 +170,7 @@ int Detect(CliContext& ctx, const DetectOptions& o) {
   const hw::CellConfig cfg = hw::LoadCellConfig(o.config);
   const std::filesystem::path dir(o.in);
   perception::AssemblyStats stats;
-  const perception::Cloud cloud = LoadScan(dir, cfg, &stats);
+  const perception::Cloud cloud = LoadScan(dir, cfg, &stats, ctx.err);
   const perception::DetectResult r = perception::Detect(cloud, cfg.boat, cfg.pellet);
   WriteText(dir / "detections.json", DetectionsJson(r).dump(2) + "\n");
   WriteDetectionPng(cloud, r, cfg, dir / "detections.png");

@@ -3,6 +3,7 @@
 #include <chrono>
 #include <cmath>
 #include <cstdio>
+#include <string>
 
 #include <binpick/hw/errors.hpp>
 #include <binpick/twin/sim_camera.hpp>
@@ -13,12 +14,26 @@ namespace binpick::control::internal {
 // The sweep of the boat: parallel lanes along the boat's x, each a linear move of the scanner at
 // the configured scan speed, the boat floor `standoff` from the scanner, the laser line across
 // the boat; lanes close enough that their lines overlap at `top` above the floor. The tool points
-// down as at the camera home pose, turned with the boat.
+// down as at the camera home pose. The scan command sweeps along the base's x (as the KRL
+// program's relative move does): a boat turned on the table is refused, not scanned askew.
 std::vector<hw::ScanCommand> PlanBoatScan(const hw::CellConfig& cfg,
                                           const twin::LaserOptions& laser, double standoff_m,
                                           double top_m) {
   const hw::BoatConfig& boat = cfg.boat;
   const double z = standoff_m - top_m;  // sensor distance to the pile's top
+  if (!(z >= laser.range_near_m && standoff_m <= laser.range_far_m)) {
+    throw Error("scan plan: the boat floor at " + std::to_string(standoff_m * 1e3) +
+                " mm and the pile's top at " + std::to_string(z * 1e3) +
+                " mm from the scanner must both lie in its measuring range");
+  }
+  const Eigen::Vector3d boat_x = boat.X_BaseBoat.linear().col(0);
+  if (std::abs(boat_x.x()) < std::cos(hw::DegToRad(1.0))) {
+    throw Error("scan plan: the boat's length is turned " +
+                std::to_string(hw::RadToDeg(std::acos(std::min(1.0, std::abs(boat_x.x()))))) +
+                " deg from the robot base's x; the scan sweeps along the base's x");
+  }
+  // Start at the boat's end with the lower base x, whichever way round the boat lies.
+  const double start_x = boat_x.x() > 0 ? -1.0 : 1.0;
   const double t = (z - laser.range_near_m) / (laser.range_far_m - laser.range_near_m);
   const double line_at_top = laser.width_near_m + t * (laser.width_far_m - laser.width_near_m);
   const double spacing = 0.85 * line_at_top;
@@ -32,7 +47,8 @@ std::vector<hw::ScanCommand> PlanBoatScan(const hw::CellConfig& cfg,
   for (int i = 0; i < lanes; ++i) {
     const double y = (i - 0.5 * (lanes - 1)) * spacing;
     const Eigen::Vector3d p_BaseScanner =
-        boat.X_BaseBoat * Eigen::Vector3d(-0.5 * boat.interior_length_m - margin, y, standoff_m);
+        boat.X_BaseBoat *
+        Eigen::Vector3d(start_x * (0.5 * boat.interior_length_m + margin), y, standoff_m);
     const hw::Pose X_BaseScanner = hw::MakePose(p_BaseScanner, R_BaseTcp * X_TcpScanner.linear());
     hw::ScanCommand lane;
     lane.X_BaseTcp_start = X_BaseScanner * X_TcpScanner.inverse();

@@ -43,7 +43,7 @@ void PutPointsMm(std::ostream& out, const Cloud& cloud) {
     Put(out, p.x());
     Put(out, p.y());
     Put(out, p.z());
-    Put(out, cloud.intensity[i]);
+    Put(out, i < cloud.intensity.size() ? cloud.intensity[i] : std::uint16_t{0});
   }
 }
 
@@ -74,9 +74,14 @@ Cloud AssembleCloud(const std::vector<hw::Profile>& profiles, const hw::PoseHist
     if (last_counter) {
       const std::uint32_t expected = (*last_counter + 1) & 0xFFFFFFu;
       const std::uint32_t gap = (profile.counter - expected) & 0xFFFFFFu;
-      if (gap < 0x800000u) s.counter_gaps += gap;  // (a counter going back is not a gap)
+      // A counter going back (a stale profile) is no gap, and not where counting resumes.
+      if (gap < 0x800000u) {
+        s.counter_gaps += gap;
+        last_counter = profile.counter & 0xFFFFFFu;
+      }
+    } else {
+      last_counter = profile.counter & 0xFFFFFFu;
     }
-    last_counter = profile.counter & 0xFFFFFFu;
     if (last_stamp && profile.stamp <= *last_stamp) {
       ++s.profiles_out_of_order;
       continue;
@@ -95,7 +100,7 @@ Cloud AssembleCloud(const std::vector<hw::Profile>& profiles, const hw::PoseHist
     ++s.profiles_used;
     const Eigen::Isometry3f X_BaseScanner = (*X_BT * X_TcpScanner).cast<float>();
     for (const hw::ProfilePoint& p : profile.points) {
-      if (!p.Valid()) continue;
+      if (!p.Valid() || !std::isfinite(p.x_m)) continue;
       cloud.points_m.push_back(X_BaseScanner * Eigen::Vector3f(p.x_m, 0.0f, p.z_m));
       cloud.intensity.push_back(p.intensity);
       cloud.profile.push_back(static_cast<std::uint32_t>(k));
@@ -231,6 +236,7 @@ hw::PoseHistory ReadPosesCsv(const std::filesystem::path& file) {
       }
       continue;
     }
+    while (!line.empty() && (line.back() == '\r' || line.back() == ' ')) line.pop_back();
     if (line.empty()) continue;
     long long stamp = 0;
     hw::KukaPose k;
@@ -239,6 +245,12 @@ hw::PoseHistory ReadPosesCsv(const std::filesystem::path& file) {
                     &k.z_mm, &k.a_deg, &k.b_deg, &k.c_deg, &extra) != 7) {
       throw Error(file.string() + ":" + std::to_string(number) +
                   ": expected 7 numbers (stamp_ns and X Y Z A B C), got '" + line + "'");
+    }
+    for (const double v : {k.x_mm, k.y_mm, k.z_mm, k.a_deg, k.b_deg, k.c_deg}) {
+      if (!std::isfinite(v)) {
+        throw Error(file.string() + ":" + std::to_string(number) + ": '" + line +
+                    "' has a value that is not a finite number");
+      }
     }
     const hw::Timestamp t(stamp);
     if (!poses.Empty() && t <= poses.End()) {

@@ -84,9 +84,12 @@ HeightMap MakeHeightMap(const Cloud& cloud, const hw::BoatConfig& boat, const De
     if (!p.allFinite()) continue;
     const Eigen::Vector3f q = X_BoatBase * p;
     if (q.z() < o.floor_clearance_m) continue;  // the floor
-    const int u = static_cast<int>(std::floor((q.x() - m.x0) / m.cell));
-    const int v = static_cast<int>(std::floor((q.y() - m.y0) / m.cell));
-    if (!m.Inside(u, v)) continue;  // outside the interior, or at a wall
+    // In double and range-checked before the cast: a wild point must not overflow an int.
+    const double fu = std::floor((q.x() - m.x0) / m.cell);
+    const double fv = std::floor((q.y() - m.y0) / m.cell);
+    if (!(fu >= 0 && fv >= 0 && fu < m.w && fv < m.h)) continue;  // outside the interior
+    const int u = static_cast<int>(fu);
+    const int v = static_cast<int>(fv);
     float& cell = m.z[m.Index(u, v)];
     if (std::isnan(cell) || q.z() > cell) {
       cell = q.z();
@@ -490,9 +493,12 @@ std::vector<Detection> FitEnds(const Region& r, const hw::PelletConfig& pellet, 
   const int gw = static_cast<int>((hi.x() - lo.x()) / kBin) + 2;
   const int gh = static_cast<int>((hi.y() - lo.y()) / kBin) + 2;
   auto bin = [&](const Eigen::Vector2d& q, int* i, int* j) {
-    *i = static_cast<int>((q.x() - lo.x()) / kBin);
-    *j = static_cast<int>((q.y() - lo.y()) / kBin);
-    return *i >= 0 && *j >= 0 && *i < gw && *j < gh;
+    const double fi = std::floor((q.x() - lo.x()) / kBin);
+    const double fj = std::floor((q.y() - lo.y()) / kBin);
+    if (!(fi >= 0 && fj >= 0 && fi < gw && fj < gh)) return false;
+    *i = static_cast<int>(fi);
+    *j = static_cast<int>(fj);
+    return true;
   };
   std::vector<std::uint8_t> covered(static_cast<std::size_t>(gw) * static_cast<std::size_t>(gh), 0);
   const int spread = static_cast<int>(std::ceil(0.6 * cell / kBin));

@@ -114,7 +114,7 @@ TEST(AssembleCloud, ProfilesOutOfOrderAndLostOnesAreReported) {
   }
   AssemblyStats stats;
   const Cloud cloud = AssembleCloud(profiles, Sweep(1.0), TestCalibration(), {}, &stats);
-  EXPECT_EQ(stats.counter_gaps, 2u);  // across the 24-bit wrap too
+  EXPECT_EQ(stats.counter_gaps, 2u);  // across the 24-bit wrap too (the early one is no gap)
   EXPECT_EQ(stats.profiles_out_of_order, 1u);
   EXPECT_EQ(stats.profiles_used, 5u);
   EXPECT_EQ(cloud.Size(), 5u);
@@ -210,6 +210,32 @@ TEST_F(ScanFiles, PlyAndPcdAnnounceWhatTheyHold) {
   EXPECT_NE(pcd.find("FIELDS x y z intensity\nSIZE 4 4 4 2\nTYPE F F F U\n"), std::string::npos);
   EXPECT_NE(pcd.find("POINTS 10\nDATA binary\n"), std::string::npos);
   EXPECT_EQ(pcd.size() - (pcd.find("DATA binary\n") + 12), 10u * 14u);
+}
+
+TEST_F(ScanFiles, PosesCsvReadsBackAndSaysWhereItIsWrong) {
+  WritePosesCsv(Sweep(0.1), dir_ / "poses.csv");
+  const hw::PoseHistory back = ReadPosesCsv(dir_ / "poses.csv");
+  EXPECT_EQ(back.Size(), Sweep(0.1).Size());
+  EXPECT_LT((back.At(hw::FromSeconds(0.05)).translation() -
+             Sweep(0.1).At(hw::FromSeconds(0.05)).translation())
+                .norm(),
+            1e-6);
+  auto message_of = [&](const std::string& text) {
+    std::ofstream(dir_ / "bad.csv") << text;
+    try {
+      ReadPosesCsv(dir_ / "bad.csv");
+    } catch (const Error& e) {
+      return std::string(e.what());
+    }
+    return std::string("no error");
+  };
+  const std::string header = "stamp_ns,x_mm,y_mm,z_mm,a_deg,b_deg,c_deg\r\n";
+  EXPECT_EQ(message_of(header + "0,1,2,3,4,5,6\r\n12,1,2,3,4,5,6\r\n"), "no error")  // CRLF
+      << message_of(header + "0,1,2,3,4,5,6\r\n");
+  EXPECT_NE(message_of(header + "0,1,2,3,4,5,6\n0,1,2,3,4,5,6\n").find("bad.csv:3: stamp 0 ns"),
+            std::string::npos);
+  EXPECT_NE(message_of(header + "0,1,nan,3,4,5,6\n").find("bad.csv:2:"), std::string::npos);
+  EXPECT_NE(message_of("x,y\n").find("bad.csv:1: expected the header"), std::string::npos);
 }
 
 TEST_F(ScanFiles, PosesCsvHasUnitsInItsHeader) {

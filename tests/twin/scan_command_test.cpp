@@ -168,6 +168,29 @@ TEST(ScanCommand, WritesTheScanAndItsCloudLiesOnThePile) {
   std::filesystem::remove_all(out);
 }
 
+// The scan sweeps along the base's x: a boat turned on the table is refused, not scanned askew.
+TEST(ScanCommand, ABoatTurnedOnTheTableIsRefused) {
+  const std::string config = std::string(BINPICK_SCENES_DIR) + "/cell.yaml";
+  std::ifstream in(config);
+  std::string text((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+  const std::string from = "X_BaseBoat: {xyz_mm: [750, 0, 100], abc_deg: [0, 0, 0]}";
+  const std::size_t at = text.find(from);
+  ASSERT_NE(at, std::string::npos);
+  text.replace(at, from.size(), "X_BaseBoat: {xyz_mm: [750, 0, 100], abc_deg: [20, 0, 0]}");
+  const auto dir = std::filesystem::temp_directory_path() /
+                   ("binpick_turned_boat_" + std::to_string(::getpid()));
+  std::filesystem::create_directories(dir);
+  std::ofstream(dir / "cell.yaml") << text;
+  std::ostringstream o;
+  std::ostringstream e;
+  EXPECT_EQ(RunCli({"scan", "--pellets", "5", "--config", (dir / "cell.yaml").string(), "--out",
+                    (dir / "scan").string()},
+                   o, e),
+            kExitFailure);
+  EXPECT_NE(e.str().find("the boat's length is turned 20"), std::string::npos) << e.str();
+  std::filesystem::remove_all(dir);
+}
+
 TEST(EvalPerceptionCommand, ReportsTheMetricsOfREFERENCE) {
   const auto out = std::filesystem::temp_directory_path() /
                    ("binpick_eval_command_test_" + std::to_string(::getpid()));

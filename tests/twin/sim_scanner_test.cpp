@@ -241,5 +241,39 @@ TEST(SimulatedScanner, SweepStreamsProfilesAtTheRateOnItsOwnClock) {
   scanner.Cleanup();
 }
 
+// A new acquisition starts empty; nothing of a stopped one arrives later; a scanner that goes
+// away leaves the robot running.
+TEST(SimulatedScanner, AcquisitionsDoNotMixAndTheRobotOutlivesTheScanner) {
+  CellWorld world(Config(), {});
+  SimulatedRobot robot(Config(), world);
+  robot.Configure();
+  robot.Activate();
+  const hw::Pose up = Config().boat.X_BaseBoat * hw::FromKuka({0, 70, 150, 0, 0, 180});
+  const hw::Pose down = Config().boat.X_BaseBoat * hw::FromKuka({0, 70, 57, 0, 0, 180});
+  {
+    SimulatedScanner scanner(Config(), world, robot, LaserOptions{});
+    scanner.Configure();
+    scanner.Activate();
+    scanner.StartAcquisition();
+    ASSERT_TRUE(robot.Execute(hw::CameraPoseCommand{up}, std::chrono::milliseconds(30000)).Ok());
+    scanner.StopAcquisition();
+    const std::size_t first = scanner.Stats().profiles;
+    EXPECT_GT(first, 10u);
+    // Stopped: the robot moves, nothing is taken.
+    ASSERT_TRUE(robot.Execute(hw::CameraPoseCommand{down}, std::chrono::milliseconds(30000)).Ok());
+    EXPECT_EQ(scanner.Stats().profiles, first);
+    // Restarted: what was left unread of the first acquisition is gone.
+    scanner.StartAcquisition();
+    EXPECT_TRUE(scanner.Read(100000, std::chrono::milliseconds(0)).empty());
+    ASSERT_TRUE(robot.Execute(hw::CameraPoseCommand{up}, std::chrono::milliseconds(30000)).Ok());
+    const std::vector<hw::Profile> second = scanner.Read(100000, std::chrono::milliseconds(0));
+    ASSERT_FALSE(second.empty());
+    EXPECT_GE(second.front().stamp, hw::FromSeconds(world.Time()) - std::chrono::seconds(5));
+    scanner.StopAcquisition();
+  }
+  // The scanner is gone: the robot's cycles no longer call it.
+  EXPECT_TRUE(robot.Execute(hw::CameraPoseCommand{down}, std::chrono::milliseconds(30000)).Ok());
+}
+
 }  // namespace
 }  // namespace binpick::twin

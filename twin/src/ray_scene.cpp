@@ -40,6 +40,8 @@ bool HitBox(const Eigen::Vector3d& o, const Eigen::Vector3d& d, const Eigen::Vec
 
 bool HitCylinder(const Eigen::Vector3d& o, const Eigen::Vector3d& d, double r, double h,
                  double t_max, double* t_hit, Eigen::Vector3d* n_local) {
+  // An origin inside does not see the inside faces (as for boxes).
+  if (o.x() * o.x() + o.y() * o.y() < r * r && std::abs(o.z()) <= h) return false;
   bool hit = false;
   double best = t_max;
   // The curved side.

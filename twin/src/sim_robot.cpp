@@ -96,7 +96,7 @@ void SimulatedRobot::Publish(int status) {
     state_ = s;
     if (history_.Empty() || s.stamp > history_.End()) history_.Append(s.stamp, s.X_BaseTcp);
   }
-  for (const auto& observer : observers_) observer(s);
+  for (const auto& [handle, observer] : observers_) observer(s);
 }
 
 std::optional<hw::Joints> SimulatedRobot::Plan(const hw::Pose& X_BaseTcp, const hw::Joints& near,

@@ -151,16 +151,20 @@ SimulatedScanner::SimulatedScanner(const hw::CellConfig& config, const CellWorld
       config_(config),
       options_(options),
       model_(ModelInfo(config.scanner.model)),
+      robot_(robot),
       profiler_(world, options, config.scanner.points_per_profile, model_.scale_m,
                 model_.z_offset_m),
       X_TcpScanner_(config.calibration.X_FlangeTcp.inverse() * config.calibration.X_FlangeScanner *
                     options.mount_error),
       X_FlangeScanner_(config.calibration.X_FlangeScanner * options.mount_error),
       rng_(options.seed) {
-  robot.AddCycleObserver([this](const hw::RobotState& s) { OnCycle(s); });
+  observer_ = robot.AddCycleObserver([this](const hw::RobotState& s) { OnCycle(s); });
 }
 
-SimulatedScanner::~SimulatedScanner() { ShutdownNoThrow(); }
+SimulatedScanner::~SimulatedScanner() {
+  ShutdownNoThrow();
+  robot_.RemoveCycleObserver(observer_);
+}
 
 void SimulatedScanner::OnConfigure() {
   const int n = config_.scanner.points_per_profile;
@@ -182,11 +186,14 @@ void SimulatedScanner::StartAcquisition() {
   std::lock_guard lock(mutex_);
   acquiring_ = true;
   have_previous_ = false;
+  buffer_.clear();  // a new acquisition starts empty, as the device's does
+  ++generation_;
 }
 
 void SimulatedScanner::StopAcquisition() {
   std::lock_guard lock(mutex_);
   acquiring_ = false;
+  ++generation_;
 }
 
 void SimulatedScanner::OnCycle(const hw::RobotState& state) {
@@ -197,9 +204,11 @@ void SimulatedScanner::OnCycle(const hw::RobotState& state) {
   hw::RobotState previous;
   std::int64_t first = 0;
   std::int64_t last = -1;
+  std::uint64_t generation = 0;
   {
     std::lock_guard lock(mutex_);
     if (!acquiring_) return;
+    generation = generation_;
     if (!have_previous_) {
       // The first profile is the next one on the rate's grid.
       next_index_ = static_cast<std::int64_t>(std::ceil(t1 / period - 1e-9));
@@ -229,6 +238,7 @@ void SimulatedScanner::OnCycle(const hw::RobotState& state) {
   if (made.empty()) return;
   {
     std::lock_guard lock(mutex_);
+    if (generation != generation_) return;  // stopped (or restarted) meanwhile
     for (hw::Profile& profile : made) {
       profile.counter = counter_;
       counter_ = (counter_ + 1) & 0xFFFFFFu;  // 24-bit, wraps as the device's does

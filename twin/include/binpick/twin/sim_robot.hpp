@@ -67,8 +67,14 @@ class SimulatedRobot final : public hw::Robot {
   /// Adds a function called after every interpolation cycle with the state just published (the
   /// twin's sensors sample here), in the order added. Add before Activate(); they run on the
   /// Execute() thread.
-  void AddCycleObserver(std::function<void(const hw::RobotState&)> observer) {
-    observers_.push_back(std::move(observer));
+  /// Returns a handle for RemoveCycleObserver().
+  int AddCycleObserver(std::function<void(const hw::RobotState&)> observer) {
+    observers_.emplace_back(next_observer_, std::move(observer));
+    return next_observer_++;
+  }
+  /// Removes an observer (one whose owner goes away before the robot). Not during Execute().
+  void RemoveCycleObserver(int handle) {
+    std::erase_if(observers_, [handle](const auto& o) { return o.first == handle; });
   }
 
  protected:
@@ -95,7 +101,8 @@ class SimulatedRobot final : public hw::Robot {
   AxisLimits axis_limits_;
   SimClock clock_;
   std::atomic<bool> stop_requested_{false};
-  std::vector<std::function<void(const hw::RobotState&)>> observers_;
+  std::vector<std::pair<int, std::function<void(const hw::RobotState&)>>> observers_;
+  int next_observer_ = 0;
 
   mutable std::mutex mutex_;  // guards what follows
   hw::RobotState state_;

@@ -98,8 +98,8 @@ class LaserProfiler {
 
 class SimulatedScanner final : public hw::ProfileScanner {
  public:
-  /// Samples `world` while `robot` moves (it registers as the robot's cycle observer: make it
-  /// before the robot is activated). Both must outlive the scanner.
+  /// Samples `world` while `robot` moves (it registers as the robot's cycle observer, and
+  /// removes itself when destroyed: make it before the robot runs). Both must outlive it.
   SimulatedScanner(const hw::CellConfig& config, const CellWorld& world, SimulatedRobot& robot,
                    LaserOptions options);
   ~SimulatedScanner() override;
@@ -128,6 +128,8 @@ class SimulatedScanner final : public hw::ProfileScanner {
   hw::CellConfig config_;
   LaserOptions options_;
   hw::ScannerModelInfo model_;
+  SimulatedRobot& robot_;
+  int observer_ = -1;
   LaserProfiler profiler_;
   hw::Pose X_TcpScanner_;
   hw::Pose X_FlangeScanner_;
@@ -138,6 +140,7 @@ class SimulatedScanner final : public hw::ProfileScanner {
   mutable std::mutex mutex_;
   std::condition_variable arrived_;
   bool acquiring_ = false;
+  std::uint64_t generation_ = 0;  // bumped by Start/StopAcquisition: profiles of an old one drop
   bool have_previous_ = false;
   hw::RobotState previous_;
   std::int64_t next_index_ = 0;  // profile number on the rate's grid (0 at t = 0)
