@@ -4,6 +4,7 @@ add_library(binpick_hw
   src/cell_config.cpp
   src/device.cpp
   src/kr5.cpp
+  src/pellet_posture.cpp
   src/pose.cpp
   src/pose_history.cpp
   src/robot.cpp

@@ -58,32 +58,16 @@ nlohmann::json DetectionsJson(const perception::DetectResult& r) {
 // coloured by class (standing red, slanted green, lying blue), and its rank as dots.
 void WriteDetectionPng(const perception::Cloud& cloud, const perception::DetectResult& r,
                        const hw::CellConfig& cfg, const std::filesystem::path& file) {
-  constexpr double kPixel = 0.0004;
-  const hw::BoatConfig& boat = cfg.boat;
-  const int w = static_cast<int>(boat.interior_length_m / kPixel);
-  const int h = static_cast<int>(boat.interior_width_m / kPixel);
-  std::vector<float> height(static_cast<std::size_t>(w) * static_cast<std::size_t>(h), -1.0f);
-  const hw::Pose X_BoatBase = boat.X_BaseBoat.inverse();
+  const perception::PlanView view = perception::MakePlanView(cloud, cfg.boat, 0.0004, 0.0);
+  const std::vector<float>& height = view.height_m;
+  const int w = view.width;
+  const int h = view.height;
   auto to_pixel = [&](const Eigen::Vector3d& p_Base, int* u, int* v) {
-    const Eigen::Vector3d q = X_BoatBase * p_Base;
-    const double fu = std::floor((q.x() + 0.5 * boat.interior_length_m) / kPixel);
-    const double fv = std::floor((0.5 * boat.interior_width_m - q.y()) / kPixel);
-    if (!(fu >= 0 && fv >= 0 && fu < w && fv < h)) return false;
-    *u = static_cast<int>(fu);
-    *v = static_cast<int>(fv);
-    return true;
+    return view.PixelOf(p_Base, u, v);
   };
-  for (const Eigen::Vector3f& p : cloud.points_m) {
-    int u = 0;
-    int v = 0;
-    if (!to_pixel(p.cast<double>(), &u, &v)) continue;
-    float& cell = height[static_cast<std::size_t>(v) * static_cast<std::size_t>(w) +
-                         static_cast<std::size_t>(u)];
-    cell = std::max(cell, static_cast<float>((X_BoatBase * p.cast<double>()).z()));
-  }
   std::vector<unsigned char> rgb(height.size() * 3, 0);
   for (std::size_t i = 0; i < height.size(); ++i) {
-    if (height[i] < 0.0f) continue;
+    if (std::isnan(height[i])) continue;
     const auto g =
         static_cast<unsigned char>(40 + 200 * std::clamp(height[i] / 0.045f, 0.0f, 1.0f));
     rgb[3 * i] = rgb[3 * i + 1] = rgb[3 * i + 2] = g;
@@ -276,9 +260,7 @@ int EvalPerception(CliContext& ctx, const EvalOptions& o) {
       ++associated;
       position_errors_mm.push_back(best_m * 1e3);
       axis_errors_deg.push_back(axis_deg);
-      const bool same_class = std::string(perception::ToString(d.posture)) ==
-                              std::string(twin::ToString(t.pellet_class));
-      class_right += same_class;
+      class_right += d.posture == t.pellet_class;
       if (best_m <= 0.1 * diameter && axis_deg <= 5.0) {
         ++correct;
         ++scene_correct;

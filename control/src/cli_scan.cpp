@@ -41,23 +41,10 @@ struct ScanOptions : PileArgs {
 // where the scan saw nothing.
 void WriteHeightmapPng(const perception::Cloud& cloud, const hw::BoatConfig& boat,
                        const std::filesystem::path& file, double max_height_m) {
-  constexpr double kPixel = 0.0005;  // m
-  const double margin = 0.01;
-  const int w = static_cast<int>((boat.interior_length_m + 2 * margin) / kPixel);
-  const int h = static_cast<int>((boat.interior_width_m + 2 * margin) / kPixel);
-  std::vector<float> height(static_cast<std::size_t>(w) * static_cast<std::size_t>(h),
-                            -std::numeric_limits<float>::infinity());
-  const hw::Pose X_BoatBase = boat.X_BaseBoat.inverse();
-  for (const Eigen::Vector3f& p : cloud.points_m) {
-    const Eigen::Vector3d q = X_BoatBase * p.cast<double>();
-    const int u = static_cast<int>((q.x() + 0.5 * boat.interior_length_m + margin) / kPixel);
-    // Image rows top to bottom = boat +y to -y (a plan view with x to the right).
-    const int v = static_cast<int>((0.5 * boat.interior_width_m + margin - q.y()) / kPixel);
-    if (u < 0 || v < 0 || u >= w || v >= h) continue;
-    float& cell = height[static_cast<std::size_t>(v) * static_cast<std::size_t>(w) +
-                         static_cast<std::size_t>(u)];
-    cell = std::max(cell, static_cast<float>(q.z()));
-  }
+  const perception::PlanView view = perception::MakePlanView(cloud, boat, 0.0005, 0.01);
+  const std::vector<float>& height = view.height_m;
+  const int w = view.width;
+  const int h = view.height;
   std::vector<unsigned char> rgb(height.size() * 3, 0);
   for (std::size_t i = 0; i < height.size(); ++i) {
     if (!std::isfinite(height[i])) continue;

@@ -7,6 +7,18 @@
 
 namespace binpick::control::internal {
 
+namespace {
+// A progress line every 0.1 s simulated while a pile settles.
+std::function<void(double, double)> SettlingProgress(std::ostream& err) {
+  return [&err](double t_s, double fastest_mps) {
+    char line[120];
+    std::snprintf(line, sizeof line, "settling: %.1f s simulated, fastest pellet %.1f mm/s\n", t_s,
+                  fastest_mps * 1e3);
+    err << line << std::flush;
+  };
+}
+}  // namespace
+
 std::filesystem::path PrepareOutputFolder(const std::string& folder) {
   const std::filesystem::path out(folder);
   std::error_code error;
@@ -83,15 +95,6 @@ twin::CellWorld MakePile(const hw::CellConfig& cfg, const PileArgs& args, std::o
         << " mm/s); ground_truth.json says \"settled\": false\n";
   }
   return world;
-}
-
-std::function<void(double, double)> SettlingProgress(std::ostream& err) {
-  return [&err](double t_s, double fastest_mps) {
-    char line[120];
-    std::snprintf(line, sizeof line, "settling: %.1f s simulated, fastest pellet %.1f mm/s\n", t_s,
-                  fastest_mps * 1e3);
-    err << line << std::flush;
-  };
 }
 
 }  // namespace binpick::control::internal

@@ -39,7 +39,4 @@ void AddPileOptions(CLI::App& command, PileArgs& args, const std::string& seed_h
 /// Drops and settles the pile, with progress lines on err and a warning when it did not settle.
 twin::CellWorld MakePile(const hw::CellConfig& cfg, const PileArgs& args, std::ostream& err);
 
-/// A progress line every 0.1 s simulated while a pile settles.
-std::function<void(double, double)> SettlingProgress(std::ostream& err);
-
 }  // namespace binpick::control::internal

@@ -4,6 +4,7 @@
 #include <cstdio>
 #include <cstring>
 #include <fstream>
+#include <limits>
 #include <optional>
 #include <string>
 
@@ -109,6 +110,40 @@ Cloud AssembleCloud(const std::vector<hw::Profile>& profiles, const hw::PoseHist
   s.points = cloud.Size();
   if (stats) *stats = s;
   return cloud;
+}
+
+bool PlanView::PixelOf(const Eigen::Vector3d& p_Base, int* u, int* v) const {
+  const Eigen::Vector3d q = X_BoatBase * p_Base;
+  // In double and range-checked before the cast.
+  const double fu = std::floor((q.x() - x0_m) / pixel_m);
+  const double fv = std::floor((y0_m - q.y()) / pixel_m);
+  if (!(fu >= 0 && fv >= 0 && fu < width && fv < height)) return false;
+  *u = static_cast<int>(fu);
+  *v = static_cast<int>(fv);
+  return true;
+}
+
+PlanView MakePlanView(const Cloud& cloud, const hw::BoatConfig& boat, double pixel_m,
+                      double margin_m) {
+  PlanView view;
+  view.pixel_m = pixel_m;
+  view.x0_m = -0.5 * boat.interior_length_m - margin_m;
+  view.y0_m = 0.5 * boat.interior_width_m + margin_m;
+  view.width = static_cast<int>((boat.interior_length_m + 2 * margin_m) / pixel_m);
+  view.height = static_cast<int>((boat.interior_width_m + 2 * margin_m) / pixel_m);
+  view.X_BoatBase = boat.X_BaseBoat.inverse();
+  view.height_m.assign(static_cast<std::size_t>(view.width) * static_cast<std::size_t>(view.height),
+                       std::numeric_limits<float>::quiet_NaN());
+  for (const Eigen::Vector3f& p : cloud.points_m) {
+    int u = 0;
+    int v = 0;
+    if (!p.allFinite() || !view.PixelOf(p.cast<double>(), &u, &v)) continue;
+    const float z = static_cast<float>((view.X_BoatBase * p.cast<double>()).z());
+    float& cell = view.height_m[static_cast<std::size_t>(v) * static_cast<std::size_t>(view.width) +
+                                static_cast<std::size_t>(u)];
+    if (std::isnan(cell) || z > cell) cell = z;
+  }
+  return view;
 }
 
 void WritePly(const Cloud& cloud, const std::filesystem::path& file) {

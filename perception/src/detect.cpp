@@ -14,29 +14,9 @@
 
 namespace binpick::perception {
 
-std::string_view ToString(PelletPosture posture) {
-  switch (posture) {
-    case PelletPosture::kStanding:
-      return "standing";
-    case PelletPosture::kLying:
-      return "lying";
-    case PelletPosture::kSlanted:
-      return "slanted";
-  }
-  return "?";
-}
-
 namespace {
 
 constexpr float kEmpty = std::numeric_limits<float>::quiet_NaN();
-constexpr double kPostureToleranceRad = 15.0 * hw::kPi / 180.0;
-
-PelletPosture PostureOf(const Eigen::Vector3d& axis) {
-  const double tilt = std::acos(std::min(1.0, std::abs(axis.z())));
-  if (tilt < kPostureToleranceRad) return PelletPosture::kStanding;
-  if (tilt > hw::kPi / 2 - kPostureToleranceRad) return PelletPosture::kLying;
-  return PelletPosture::kSlanted;
-}
 
 // The height map over the boat interior, in the boat frame.
 struct HeightMap {
@@ -49,13 +29,13 @@ struct HeightMap {
   std::vector<Eigen::Vector3f> normal;  // unit, up; zero where unknown
   std::vector<std::uint8_t> edge;       // at a height step or beside an empty cell
   std::vector<int> label;               // region, -1 none
+  std::vector<Eigen::Vector2f> xy;      // where in the cell its point is (NaN: filled, the centre)
 
   std::size_t Index(int u, int v) const {
     return static_cast<std::size_t>(v) * static_cast<std::size_t>(w) + static_cast<std::size_t>(u);
   }
   bool Inside(int u, int v) const { return u >= 0 && v >= 0 && u < w && v < h; }
   bool Valid(int u, int v) const { return Inside(u, v) && !std::isnan(z[Index(u, v)]); }
-  std::vector<Eigen::Vector2f> xy;  // where in the cell that point is (the centre if filled)
   Eigen::Vector3d Point(int u, int v) const {
     const std::size_t i = Index(u, v);
     if (std::isnan(xy[i].x()))
@@ -795,7 +775,7 @@ DetectResult Detect(const Cloud& cloud, const hw::BoatConfig& boat, const hw::Pe
     d.grasp_Base = X_BaseBoat * d.grasp_Base;
     d.axis_Base = X_BaseBoat.linear() * d.axis_Base;
     d.approach_Base = X_BaseBoat.linear() * d.approach_Base;
-    d.posture = PostureOf(d.axis_Base);
+    d.posture = hw::PostureOfAxis(d.axis_Base);
     result.detections.push_back(d);
   }
   // The highest first; among pellets within a few millimetres of height, the better seen.

@@ -185,13 +185,13 @@ TEST(CellWorld, VisibleFractionOfACoveredEnd) {
 }
 
 TEST(CellWorld, Classification) {
-  EXPECT_EQ(ClassifyAxis({0, 0, 1}), PelletClass::kStanding);
-  EXPECT_EQ(ClassifyAxis({0, 0, -1}), PelletClass::kStanding);  // either way up
-  EXPECT_EQ(ClassifyAxis({1, 0, 0}), PelletClass::kLying);
-  EXPECT_EQ(ClassifyAxis({1, 0, 1}), PelletClass::kSlanted);
+  EXPECT_EQ(hw::PostureOfAxis({0, 0, 1}), PelletClass::kStanding);
+  EXPECT_EQ(hw::PostureOfAxis({0, 0, -1}), PelletClass::kStanding);  // either way up
+  EXPECT_EQ(hw::PostureOfAxis({1, 0, 0}), PelletClass::kLying);
+  EXPECT_EQ(hw::PostureOfAxis({1, 0, 1}), PelletClass::kSlanted);
   const double just_standing = std::tan(hw::DegToRad(14.0));
-  EXPECT_EQ(ClassifyAxis({just_standing, 0, 1}), PelletClass::kStanding);
-  EXPECT_EQ(ClassifyAxis({std::tan(hw::DegToRad(16.0)), 0, 1}), PelletClass::kSlanted);
+  EXPECT_EQ(hw::PostureOfAxis({just_standing, 0, 1}), PelletClass::kStanding);
+  EXPECT_EQ(hw::PostureOfAxis({std::tan(hw::DegToRad(16.0)), 0, 1}), PelletClass::kSlanted);
 }
 
 TEST(CellWorld, PileOptionsOutOfRange) {

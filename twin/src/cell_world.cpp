@@ -50,18 +50,6 @@ std::string Newtons(double f) {
 
 }  // namespace
 
-std::string_view ToString(PelletClass c) {
-  switch (c) {
-    case PelletClass::kStanding:
-      return "standing";
-    case PelletClass::kLying:
-      return "lying";
-    case PelletClass::kSlanted:
-      return "slanted";
-  }
-  return "?";
-}
-
 std::string_view ToString(PelletLocation location) {
   switch (location) {
     case PelletLocation::kBoat:
@@ -76,13 +64,6 @@ std::string_view ToString(PelletLocation location) {
       return "lost";
   }
   return "?";
-}
-
-PelletClass ClassifyAxis(const Eigen::Vector3d& axis_Base) {
-  const double tilt = std::acos(std::min(1.0, std::abs(axis_Base.normalized().z())));
-  if (tilt < kClassToleranceRad) return PelletClass::kStanding;
-  if (tilt > hw::kPi / 2 - kClassToleranceRad) return PelletClass::kLying;
-  return PelletClass::kSlanted;
 }
 
 struct CellWorld::Impl {
@@ -759,7 +740,7 @@ std::vector<PelletTruth> CellWorld::Truth() const {
     truth.X_BasePellet = PelletPose(i);
     const Eigen::Matrix3d& R = truth.X_BasePellet.linear();
     const Eigen::Vector3d c = truth.X_BasePellet.translation();
-    truth.pellet_class = ClassifyAxis(R.col(2));
+    truth.pellet_class = hw::PostureOfAxis(R.col(2));
     truth.location = Location(i);
     truth.inside_boat = truth.location == PelletLocation::kBoat;
 
@@ -830,7 +811,7 @@ void CellWorld::WriteTopViewPng(const std::filesystem::path& file, double pixel_
   }
   std::vector<PelletClass> classes;
   for (int i = 0; i < PelletCount(); ++i)
-    classes.push_back(ClassifyAxis(PelletPose(i).linear().col(2)));
+    classes.push_back(hw::PostureOfAxis(PelletPose(i).linear().col(2)));
 
   std::array<mjtByte, mjNGROUP> visible_groups{};
   visible_groups.fill(1);

@@ -44,6 +44,23 @@ Cloud AssembleCloud(const std::vector<hw::Profile>& profiles, const hw::PoseHist
                     const std::vector<std::pair<hw::Timestamp, hw::Timestamp>>& windows = {},
                     AssemblyStats* stats = nullptr);
 
+/// The cloud seen from straight above the boat, for pictures: the highest point per pixel as
+/// height above the boat's floor (m; NaN where nothing was seen), rows from the boat's +y side
+/// to its -y side, columns along its x; the interior plus `margin_m` all round.
+struct PlanView {
+  int width = 0;   // px
+  int height = 0;  // px
+  double pixel_m = 0.0;
+  double x0_m = 0.0;  // boat-frame x of the left edge and y of the top edge
+  double y0_m = 0.0;
+  hw::Pose X_BoatBase = hw::Pose::Identity();
+  std::vector<float> height_m;
+  /// The pixel a base-frame point falls in; false outside the view.
+  bool PixelOf(const Eigen::Vector3d& p_Base, int* u, int* v) const;
+};
+PlanView MakePlanView(const Cloud& cloud, const hw::BoatConfig& boat, double pixel_m,
+                      double margin_m);
+
 /// Binary PLY (little endian: float x y z in mm, ushort intensity), as CloudCompare and PCL read
 /// it. Throws binpick::Error when the file cannot be written.
 void WritePly(const Cloud& cloud, const std::filesystem::path& file);

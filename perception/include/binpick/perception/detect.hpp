@@ -24,18 +24,14 @@
 #include <Eigen/Core>
 
 #include <binpick/hw/cell_config.hpp>
+#include <binpick/hw/pellet_posture.hpp>
 #include <binpick/perception/cloud.hpp>
 
 namespace binpick::perception {
 
 enum class SurfaceKind { kEnd, kSide, kEndAndSide };
-enum class PelletPosture {
-  kStanding,
-  kLying,
-  kSlanted
-};  // axis within 15 deg of vertical,
-    // of horizontal, or between
-std::string_view ToString(PelletPosture posture);
+using hw::PelletPosture;  // axis within 15 deg of vertical: standing; of horizontal: lying
+using hw::ToString;
 
 struct Detection {
   Eigen::Vector3d centre_Base = Eigen::Vector3d::Zero();  // m

@@ -25,20 +25,14 @@
 
 #include <binpick/hw/cell_config.hpp>
 #include <binpick/hw/kr5.hpp>
+#include <binpick/hw/pellet_posture.hpp>
 #include <binpick/hw/pose.hpp>
 
 namespace binpick::twin {
 
-/// How a pellet lies, by the angle between its axis and the vertical (either way up).
-enum class PelletClass { kStanding, kLying, kSlanted };
-
-std::string_view ToString(PelletClass c);
-
-/// Standing below this axis angle from the vertical, lying above 90 deg minus it.
-inline constexpr double kClassToleranceRad = 15.0 * 3.14159265358979323846 / 180.0;
-
-/// The class of a pellet whose axis (unit, either sign) is axis_Base.
-PelletClass ClassifyAxis(const Eigen::Vector3d& axis_Base);
+/// How a pellet lies (hw::PostureOfAxis classifies it; perception reports the same).
+using PelletClass = hw::PelletPosture;
+using hw::ToString;
 
 /// Where a pellet is.
 enum class PelletLocation {
