@@ -3,6 +3,9 @@ add_library(binpick_control
   src/cli.cpp
   src/cli_config.cpp
   src/cli_robot.cpp
+  src/boat_scan.cpp
+  src/cell_controller.cpp
+  src/grasp_planner.cpp
 )
 add_library(binpick::control ALIAS binpick_control)
 target_include_directories(binpick_control
@@ -11,12 +14,17 @@ target_include_directories(binpick_control
 target_link_libraries(binpick_control
   PUBLIC binpick::hw binpick::perception
   PRIVATE binpick_flags CLI11::CLI11 spdlog::spdlog)
+# Bullet in double precision (Debian's bullet-float64): the planner works in metres, where
+# single precision's margins are coarse. Its headers stay in grasp_planner.cpp.
+find_package(PkgConfig REQUIRED)
+pkg_check_modules(BULLET REQUIRED IMPORTED_TARGET bullet-float64)
+target_link_libraries(binpick_control PRIVATE PkgConfig::BULLET)
 
 # The twin's commands (scene, and later clear on the twin) are compiled in when the twin is
 # built; a production build without it simply lacks them.
 if(BINPICK_WITH_TWIN)
   target_sources(binpick_control PRIVATE src/cli_perception.cpp src/cli_scan.cpp src/cli_scene.cpp src/twin_output.cpp
-                                        src/twin_scan.cpp)
+                                        src/twin_scan.cpp src/twin_cell.cpp src/cli_clear.cpp)
   find_path(LODEPNG_INCLUDE_DIR lodepng.h REQUIRED)
   find_library(LODEPNG_LIBRARY lodepng REQUIRED)
   target_include_directories(binpick_control PRIVATE ${LODEPNG_INCLUDE_DIR})

@@ -8,6 +8,7 @@ add_library(binpick_hw
   src/pose.cpp
   src/pose_history.cpp
   src/robot.cpp
+  src/tool.cpp
 )
 add_library(binpick::hw ALIAS binpick_hw)
 target_include_directories(binpick_hw PUBLIC $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>)

@@ -47,6 +47,7 @@ int RunCli(const std::vector<std::string>& args, std::ostream& out, std::ostream
 #if BINPICK_WITH_TWIN
   internal::AddSceneCommand(app, ctx);
   internal::AddScanCommand(app, ctx);
+  internal::AddClearCommand(app, ctx);
   internal::AddPerceptionCommands(app, ctx);
 #endif
 

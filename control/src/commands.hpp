@@ -25,5 +25,6 @@ void AddRobotCommands(CLI::App& app, CliContext& ctx);
 void AddSceneCommand(CLI::App& app, CliContext& ctx);
 void AddScanCommand(CLI::App& app, CliContext& ctx);
 void AddPerceptionCommands(CLI::App& app, CliContext& ctx);
+void AddClearCommand(CLI::App& app, CliContext& ctx);
 
 }  // namespace binpick::control::internal

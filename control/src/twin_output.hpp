@@ -13,6 +13,8 @@
 #include <nlohmann/json.hpp>
 
 #include <binpick/hw/cell_config.hpp>
+#include <binpick/perception/cloud.hpp>
+#include <binpick/perception/detect.hpp>
 #include <binpick/twin/cell_world.hpp>
 
 namespace binpick::control::internal {
@@ -38,5 +40,11 @@ void AddPileOptions(CLI::App& command, PileArgs& args, const std::string& seed_h
 
 /// Drops and settles the pile, with progress lines on err and a warning when it did not settle.
 twin::CellWorld MakePile(const hw::CellConfig& cfg, const PileArgs& args, std::ostream& err);
+
+/// The scan's height map seen from above with each detection drawn: its axis as a line, its
+/// upper end as a circle, coloured by class (standing red, slanted green, lying blue), its rank as
+/// dots. An RGB PNG; throws binpick::Error when it cannot be written.
+void WriteDetectionPng(const perception::Cloud& cloud, const perception::DetectResult& r,
+                       const hw::CellConfig& cfg, const std::filesystem::path& file);
 
 }  // namespace binpick::control::internal

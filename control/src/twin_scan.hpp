@@ -35,12 +35,6 @@ struct TwinScan {
   hw::ScannerInfo scanner;
 };
 
-/// The sweep of the boat: parallel lanes along its x, the floor `standoff_m` from the scanner,
-/// lanes close enough that their laser lines overlap `top_m` above the floor.
-std::vector<hw::ScanCommand> PlanBoatScan(const hw::CellConfig& cfg,
-                                          const twin::LaserOptions& laser, double standoff_m,
-                                          double top_m);
-
 /// Runs the scan on `world` (a simulated robot, camera and scanner made for it); progress lines
 /// go to `err` when it is not null. Throws binpick::Error when the robot cannot do it.
 TwinScan RunTwinScan(const hw::CellConfig& cfg, twin::CellWorld& world,

@@ -7,6 +7,7 @@
 #include <string>
 #include <vector>
 
+#include <binpick/hw/tool.hpp>
 #include <binpick/twin/cell_world.hpp>
 
 namespace binpick::twin::internal {
@@ -59,7 +60,7 @@ inline std::string PelletName(int i) { return "pellet_" + std::to_string(i); }
 inline std::string SuctionWeldName(int i) { return "suction_" + std::to_string(i); }
 
 // Tool dimensions the configuration does not hold, m.
-inline constexpr double kCupLength = 0.012;  // bellows cup below the rod
+inline constexpr double kCupLength = hw::kCupLength_m;  // bellows cup below the rod
 inline constexpr double kCollectorDepth = 0.06;
 inline constexpr double kCollectorGap = 0.005;  // between the tube's end and the collector's rim
 

@@ -6,6 +6,7 @@
 #include <tinyxml2.h>
 
 #include <binpick/hw/errors.hpp>
+#include <binpick/hw/tool.hpp>
 #include <binpick/twin/arm_model.hpp>
 #include <binpick/twin/cell_world.hpp>
 
@@ -83,43 +84,39 @@ const tinyxml2::XMLElement* FindByName(const tinyxml2::XMLElement* root, const c
   return nullptr;
 }
 
-// The tool on the flange, in the flange frame: mounting plate, rod, cup (its own body, the one
-// suction welds pellets to), and the housings of the scanner and the camera beside it.
+// The tool on the flange, in the flange frame (hw::ToolSolids, which the pick planner checks
+// collisions with): the cup in its own body at the TCP (the one suction welds pellets to), the
+// rest on the flange.
 std::string ToolBodies(const hw::CellConfig& config) {
-  const hw::Calibration& cal = config.calibration;
-  const hw::GripperConfig& grip = config.gripper;
   const std::string robot = Category(kRobotBit, kRobotAffinity, kRobotGroup);
-  const Eigen::Vector3d tcp = cal.X_FlangeTcp.translation();
-  const Eigen::Vector3d axis = cal.X_FlangeTcp.linear().col(2);
-  const Eigen::Vector3d rod_start(0, 0, 0.010);  // the plate's face
-  const Eigen::Vector3d rod_end = tcp - kCupLength * axis;
   std::ostringstream x;
-  x << "            <geom name=\"tool_plate\" type=\"cylinder\" size=\"0.04 0.005\" pos=\"0 0 "
-       "0.005\" rgba=\"0.5 0.5 0.55 1\" "
-    << robot << "/>\n";
-  if ((rod_end - rod_start).norm() > 1e-3) {
-    x << "            <geom name=\"tool_rod\" type=\"cylinder\" size=\""
-      << Num(grip.rod_diameter_m / 2) << "\" fromto=\"" << Vec(rod_start) << " " << Vec(rod_end)
-      << "\" rgba=\"0.7 0.7 0.72 1\" " << robot << "/>\n";
+  std::string cup;
+  for (const hw::ToolSolid& s : hw::ToolSolids(config)) {
+    const bool is_cup = s.name == kCupGeom;
+    const hw::Pose X =
+        is_cup ? config.calibration.X_FlangeTcp.inverse() * s.X_FlangeSolid : s.X_FlangeSolid;
+    const char* rgba = s.name == "tool_cup"          ? "0.15 0.15 0.2 1"
+                       : s.name == "scanner_housing" ? "0.8 0.1 0.1 1"
+                       : s.name == "camera_housing"  ? "0.2 0.3 0.8 1"
+                       : s.name == "tool_rod"        ? "0.7 0.7 0.72 1"
+                                                     : "0.5 0.5 0.55 1";
+    std::ostringstream g;
+    g << "<geom name=\"" << s.name << "\" ";
+    if (s.kind == hw::ToolSolid::Kind::kCylinder) {
+      g << "type=\"cylinder\" size=\"" << Num(s.half_extents_m.x()) << " "
+        << Num(s.half_extents_m.z()) << "\" ";
+    } else {
+      g << "type=\"box\" size=\"" << Vec(s.half_extents_m) << "\" ";
+    }
+    g << PoseAttrs(X) << " rgba=\"" << rgba << "\" " << robot << "/>\n";
+    if (is_cup) {
+      cup = g.str();
+    } else {
+      x << "            " << g.str();
+    }
   }
-  x << "            <body name=\"" << kTcpBody << "\" " << PoseAttrs(cal.X_FlangeTcp) << ">\n"
-    << "              <geom name=\"" << kCupGeom << "\" type=\"cylinder\" size=\""
-    << Num(grip.cup_diameter_m / 2) << " " << Num(kCupLength / 2) << "\" pos=\"0 0 "
-    << Num(-kCupLength / 2) << "\" rgba=\"0.15 0.15 0.2 1\" " << robot << "/>\n"
-    << "            </body>\n";
-  // scanCONTROL 29xx housing (about 96 x 33 x 85 mm) behind its window, long along y where the
-  // laser and the receiver sit side by side (the triangulation base); Basler ace with lens
-  // (29 x 29 mm, 70 mm long) behind its optical centre.
-  x << "            <body name=\"scanner\" " << PoseAttrs(cal.X_FlangeScanner) << ">\n"
-    << "              <geom name=\"scanner_housing\" type=\"box\" size=\"0.0165 0.048 0.0425\" "
-       "pos=\"0 0 -0.0425\" rgba=\"0.8 0.1 0.1 1\" "
-    << robot << "/>\n"
-    << "            </body>\n"
-    << "            <body name=\"camera\" " << PoseAttrs(cal.X_FlangeCamera) << ">\n"
-    << "              <geom name=\"camera_housing\" type=\"box\" size=\"0.0145 0.0145 0.035\" "
-       "pos=\"0 0 -0.035\" rgba=\"0.2 0.3 0.8 1\" "
-    << robot << "/>\n"
-    << "            </body>\n";
+  x << "            <body name=\"" << kTcpBody << "\" " << PoseAttrs(config.calibration.X_FlangeTcp)
+    << ">\n              " << cup << "            </body>\n";
   return x.str();
 }
 

@@ -67,6 +67,7 @@ std::string_view ToString(PelletLocation location) {
 }
 
 struct CellWorld::Impl {
+  double held_flush_z = 0.0;  // the held pellet's centre along the cup's axis, at the lip
   struct Pellet {
     int body = -1;
     int geom = -1;
@@ -302,12 +303,14 @@ void CellWorld::Impl::TrySeal() {
     const Eigen::Vector3d tip_P = X_BasePellet.inverse() * tip;
     const Eigen::Vector3d axis_P = X_BasePellet.linear().transpose() * cup_axis;
     std::string where;
+    double seal_gap = 0.0;
     for (const double end : {-1.0, 1.0}) {  // the flat ends, outward normals -z and +z
       const double gap = end * tip_P.z() - h;
       if (gap > s.max_gap_m || gap < -s.max_press_m) continue;
       if (-end * axis_P.z() < cos_max) continue;  // the cup must point into the face
       if (std::hypot(tip_P.x(), tip_P.y()) > r - r_cup) continue;
       where = "the end face";
+      seal_gap = gap;
     }
     if (where.empty()) {  // the curved side
       const double rho = std::hypot(tip_P.x(), tip_P.y());
@@ -315,12 +318,16 @@ void CellWorld::Impl::TrySeal() {
       if (rho > 1e-9 && gap <= s.max_gap_m && gap >= -s.max_press_m &&
           std::abs(tip_P.z()) <= h - r_cup) {
         const Eigen::Vector3d inward(-tip_P.x() / rho, -tip_P.y() / rho, 0.0);
-        if (axis_P.dot(inward) >= cos_max) where = "the side";
+        if (axis_P.dot(inward) >= cos_max) {
+          where = "the side";
+          seal_gap = gap;
+        }
       }
     }
     if (where.empty()) continue;
     if (p.asleep) Wake(p);
-    // The weld holds the pellet where it is relative to the cup.
+    // The weld holds the pellet where it is relative to the cup; along the cup's axis the
+    // bellows then draws it in to the lip (the gripped surface at the tip), see CheckHold.
     const hw::Pose X_TcpPellet = X_BaseTcp.inverse() * X_BasePellet;
     mjtNum* eq = model->eq_data + mjNEQDATA * p.weld;
     std::fill_n(eq, 3, 0.0);  // anchor
@@ -331,6 +338,7 @@ void CellWorld::Impl::TrySeal() {
     eq[8] = q.y();
     eq[9] = q.z();
     eq[10] = 1.0;  // torque scale
+    held_flush_z = X_TcpPellet.translation().z() - seal_gap;
     model->eq_active[p.weld] = 1;
     SetCategory(p, kHeldBit, kHeldAffinity);
     held = static_cast<int>(i);
@@ -342,6 +350,20 @@ void CellWorld::Impl::TrySeal() {
 void CellWorld::Impl::CheckHold() {
   const mjData* d = data.get();
   const Pellet& p = pellets[static_cast<std::size_t>(held)];
+  // The bellows: along the cup's axis the pellet may be pushed towards the cup (the bellows
+  // compresses, up to max_press) without a force; pulled away, it hangs at the lip.
+  {
+    const hw::Pose X_BaseTcp = PoseFrom(d->xpos + 3 * tcp_body, d->xmat + 9 * tcp_body);
+    const hw::Pose X_BasePellet = PoseFrom(d->xpos + 3 * p.body, d->xmat + 9 * p.body);
+    const double z_now = (X_BaseTcp.inverse() * X_BasePellet).translation().z();
+    mjtNum& target = model->eq_data[mjNEQDATA * p.weld + 5];
+    if (z_now < target) {
+      target = std::max(z_now, held_flush_z - physics.suction.max_press_m);
+    } else {
+      // Drawn in to the lip at the bellows' pace, not in one step.
+      target = std::max(held_flush_z, target - 0.02 * model->opt.timestep);
+    }
+  }
   // The weld's rows (world frame) as mj_step solved them: minus the force on the pellet.
   Eigen::Vector3d force = Eigen::Vector3d::Zero();
   Eigen::Vector3d torque = Eigen::Vector3d::Zero();
@@ -364,6 +386,9 @@ void CellWorld::Impl::CheckHold() {
   const double shear = (force - force.dot(axis) * axis).norm();
   const double moment = (torque - torque.dot(axis) * axis).norm();
   std::string reason;
+  // The cup pushing the pellet (against what it lies on, the bellows compressing) does not break
+  // the seal, whatever moments the contacts under the pellet make of it.
+  if (pull < -0.05) return;
   if (pull > hold) {
     reason = "pulled off: " + Newtons(pull) + " over the " + Newtons(hold) + " the vacuum holds";
   } else if (shear > s.friction * (hold - std::max(0.0, pull))) {

@@ -65,6 +65,23 @@ void SimulatedRobot::OnActivate() { stop_requested_ = false; }
 void SimulatedRobot::OnDeactivate() { stop_requested_ = true; }
 void SimulatedRobot::OnCleanup() {}
 
+bool SimulatedRobot::AcknowledgeFault(std::string* why) {
+  RequireActive("AcknowledgeFault");
+  std::lock_guard lock(mutex_);
+  if (!state_.fault) return true;
+  // The twin's controller holds on a collision until the collision is gone: a tool still in
+  // contact with the fixed cell cannot be acknowledged away.
+  if (!collisions_.empty() && collisions_.back().time_s >= world_.Time() - options_.cycle_s &&
+      IsFixed(collisions_.back())) {
+    if (why) *why = "the arm still touches " + collisions_.back().other_geom;
+    return false;
+  }
+  state_.fault = false;
+  state_.status = 0;
+  spdlog::info("sim robot: fault acknowledged");
+  return true;
+}
+
 void SimulatedRobot::Stop() { stop_requested_ = true; }
 
 hw::RobotState SimulatedRobot::LatestState() const {
@@ -274,6 +291,7 @@ hw::CommandResult SimulatedRobot::Execute(const hw::RobotCommand& command,
     std::optional<Motion> m = ptp_to_pose(q0, camera->X_BaseTcp);
     if (!m) return refuse(why);
     acknowledge();
+    run.carrying = world_.Vacuum();  // a pellet on the cup must stay there
     if (!MoveTo(run, *m)) return run.result;
     if (!Hold(run, 0.1)) return run.result;  // settle for the image
   } else if (const auto* scan = std::get_if<hw::ScanCommand>(&command)) {
@@ -316,19 +334,24 @@ hw::CommandResult SimulatedRobot::Execute(const hw::RobotCommand& command,
     if (!MoveTo(run, *up)) return run.result;
   } else if (const auto* drop = std::get_if<hw::DropCommand>(&command)) {
     const hw::DropCommand* c = drop;
-    std::optional<Motion> to_drop = ptp_to_pose(q0, c->X_BaseTcp);
-    if (!to_drop) return refuse(why);
-    hw::Pose X_retreat = c->X_BaseTcp;
-    X_retreat.translation() -= config_.robot.speeds.approach_m * c->X_BaseTcp.linear().col(2);
-    std::optional<Motion> retreat = lin(to_drop->End(), X_retreat, options_.cartesian.speed_mps);
-    if (!retreat) return refuse("retreat: " + why);
+    if (!(c->approach_m >= 0) || !std::isfinite(c->approach_m))
+      return refuse("the drop's approach distance must be zero or positive");
+    hw::Pose X_above = c->X_BaseTcp;
+    X_above.translation().z() += c->approach_m;
+    std::optional<Motion> to_above = ptp_to_pose(q0, X_above);
+    if (!to_above) return refuse("drop approach: " + why);
+    std::optional<Motion> down = lin(to_above->End(), c->X_BaseTcp, options_.cartesian.speed_mps);
+    if (!down) return refuse("drop descent: " + why);
+    std::optional<Motion> up = lin(down->End(), X_above, options_.cartesian.speed_mps);
+    if (!up) return refuse("drop retreat: " + why);
     acknowledge();
     run.carrying = world_.Vacuum();
-    if (!MoveTo(run, *to_drop)) return run.result;
+    if (!MoveTo(run, *to_above)) return run.result;
+    if (!MoveTo(run, *down)) return run.result;
     run.carrying = false;
     world_.SetSuction(false);
     if (!Hold(run, options_.release_wait_s)) return run.result;
-    if (!MoveTo(run, *retreat)) return run.result;
+    if (!MoveTo(run, *up)) return run.result;
   } else if (std::holds_alternative<hw::CalibrateCommand>(command)) {
     if (options_.calibration_poses.empty())
       return refuse("no calibration poses are taught on the twin's controller");

@@ -273,6 +273,8 @@ hw::ScannerInfo SimulatedScanner::Info() const {
   info.profile_rate_hz = config_.scanner.profile_rate_hz;
   info.range_min_m = options_.range_near_m;
   info.range_max_m = options_.range_far_m;
+  info.line_width_near_m = options_.width_near_m;
+  info.line_width_far_m = options_.width_far_m;
   return info;
 }
 

@@ -38,6 +38,8 @@ struct ScannerInfo {
   double profile_rate_hz = 0.0;  // Hz
   double range_min_m = 0.0;      // measuring range along z, m
   double range_max_m = 0.0;
+  double line_width_near_m = 0.0;  // length of the laser line at range_min_m, m
+  double line_width_far_m = 0.0;   // ... and at range_max_m
 };
 
 struct AcquisitionStats {

@@ -48,9 +48,11 @@ struct PickCommand {
   double approach_m = 0.05;  // m
 };
 
-/// Go to the drop pose (the pellet above the tube mouth), suction off, retreat.
+/// The drop: PTP to approach_m above the drop pose (along the base's +z, the tube's axis),
+/// LIN down to it (the pellet just above the tube mouth), suction off, wait, LIN back up.
 struct DropCommand {
   Pose X_BaseTcp;
+  double approach_m = 0.05;  // m
 };
 
 /// Visit the calibration poses taught on the controller.
@@ -112,6 +114,12 @@ class Robot : public Device {
   /// Ends a running Execute() as soon as the robot holds still (it returns kStopped); does
   /// nothing when no command runs. Thread-safe, never blocks.
   virtual void Stop() = 0;
+
+  /// Clears a fault the robot holds on (RobotState::fault), once the PC has dealt with its cause:
+  /// a pellet lost in transit is rescanned for; a collision is not for the PC to clear (the cell
+  /// controller stops instead). Returns false, with the reason, when the robot still reports the
+  /// fault. Requires kActive.
+  virtual bool AcknowledgeFault(std::string* why) = 0;
 
   /// The newest state the robot reported. Requires kInactive or kActive.
   virtual RobotState LatestState() const = 0;

@@ -1,0 +1,171 @@
+// The cell controller: clears the boat. A state machine driven by typed events: every state's
+// action returns an event saying what happened, and one pure function (Next) says where that
+// leads, so that the whole flow is in one table and can be tested without devices:
+//
+//   Home -> LocateTube -> Scan -> Perceive -> Select -> Pick -> Place -> Monitor -> Select ...
+//
+// Scan takes the reference image at the camera home pose and sweeps the boat; Perceive finds the
+// pellets; Select plans the next grasp of the queue (Bullet-checked, tilted if need be), or asks
+// for a rescan when the queue is empty; Pick descends, seals and retreats; Place takes the held
+// pellet past the tube's view (the mouth located again, the last placement confirmed) and drops it
+// coaxially; Monitor images the boat from the camera home pose and drops the hypotheses where the
+// image changed, or rescans when much changed. A scan that shows the boat empty ends the run. A
+// pellet lost in transit is rescanned for; a collision, a device that stops answering, a tube
+// mouth not found stop the run safely (the arm holds still) with a message.
+//
+// It talks to devices only through the hw interfaces.
+#pragma once
+
+#include <chrono>
+#include <cstdint>
+#include <functional>
+#include <memory>
+#include <optional>
+#include <string>
+#include <variant>
+#include <vector>
+
+#include <binpick/control/grasp_planner.hpp>
+#include <binpick/hw/camera.hpp>
+#include <binpick/hw/cell_config.hpp>
+#include <binpick/hw/profile_scanner.hpp>
+#include <binpick/hw/robot.hpp>
+#include <binpick/perception/cloud.hpp>
+#include <binpick/perception/detect.hpp>
+#include <binpick/perception/image.hpp>
+
+namespace binpick::control {
+
+// ---- States and events ------------------------------------------------------------------------
+
+enum class CellState {
+  kHome,
+  kLocateTube,
+  kScan,
+  kPerceive,
+  kSelect,
+  kPick,
+  kPlace,
+  kMonitor,
+  kCleared,  // end: the boat is empty
+  kStopped,  // end: something the controller cannot fix; the arm holds still
+};
+std::string_view ToString(CellState state);
+
+namespace event {
+struct Done {};           // the state's work is done
+struct BoatEmpty {};      // the scan shows nothing above the floor
+struct QueueEmpty {};     // no hypothesis left that can be picked: rescan
+struct GraspPlanned {};   // Select chose one
+struct Picked {};         // the vacuum holds a pellet
+struct SealFailed {};     // no vacuum after the descent (or it came off)
+struct PickRefused {};    // the robot refused the pick (reach, envelope)
+struct LostInTransit {};  // the vacuum dropped on the way: rescan
+struct Placed {};         // released above the mouth
+struct Disturbed {
+  bool large = false;
+};  // Monitor: what changed; large means rescan
+struct Fault {
+  std::string why;
+};  // stop: collision, device silent, tube not found, ...
+}  // namespace event
+
+using CellEvent =
+    std::variant<event::Done, event::BoatEmpty, event::QueueEmpty, event::GraspPlanned,
+                 event::Picked, event::SealFailed, event::PickRefused, event::LostInTransit,
+                 event::Placed, event::Disturbed, event::Fault>;
+std::string Describe(const CellEvent& event);
+
+/// The transition table: where an event in a state leads. An event a state does not expect is a
+/// programming error: it leads to kStopped.
+CellState Next(CellState state, const CellEvent& event);
+
+// ---- Options and the report -------------------------------------------------------------------
+
+struct ClearOptions {
+  std::chrono::milliseconds command_timeout{60000};  // robot commands, cell clock
+  std::chrono::milliseconds camera_timeout{2000};
+  int max_scans = 60;               // stop (not cleared) after this many
+  int max_fruitless_scans = 3;      // scans in a row after which nothing was picked: stop
+  int max_attempts_per_pellet = 2;  // seal failures on one hypothesis before it is given up
+  /// Changed pixels outside the picked pellet's own footprint, in pellet footprints, above which
+  /// the scene counts as largely disturbed (rescan).
+  double large_disturbance_pellets = 3.0;
+  double tube_view_height_m = 0.2;  // the camera above the mouth
+  perception::DetectOptions detect;
+  perception::ChangeOptions change;
+  GraspOptions grasp;
+};
+
+struct ClearReport {
+  bool cleared = false;
+  std::string stop_reason;  // when not cleared
+  int pellets_removed = 0;  // placed in the tube (released above it, the mouth then clear)
+  int attempts = 0;         // pick commands sent
+  int picks = 0;            // of those, with the vacuum holding
+  int seal_failures = 0;
+  int lost_in_transit = 0;
+  int pick_refusals = 0;
+  int grasps_rejected = 0;  // hypotheses no checked grasp was found for (skipped for now)
+  int tilted_grasps = 0;
+  int scans = 0;
+  int hypotheses = 0;          // over all scans
+  int hypotheses_dropped = 0;  // by disturbance monitoring
+  int large_disturbances = 0;
+  int placements_confirmed = 0;  // the mouth found clear after the drop
+  int robot_faults = 0;          // robot faults other than a pellet lost in transit
+  // Time on the cell clock, s.
+  double scan_s = 0.0;
+  double perception_s = 0.0;  // wall time of perception (detect), s
+  double motion_s = 0.0;      // robot commands other than the sweeps
+  double camera_s = 0.0;
+  double total_s = 0.0;
+  double tube_offset_m = 0.0;  // of the located mouth from the nominal, horizontal
+  Eigen::Vector3d tube_mouth_Base = Eigen::Vector3d::Zero();
+  std::vector<double> cycle_s;   // per pellet placed: cell-clock time since the previous one
+  std::vector<std::string> log;  // one line per event of note
+};
+
+/// What the controller shows while it runs (the clear command's progress line) and the pictures
+/// it can make. All optional.
+struct ClearObserver {
+  std::function<void(const ClearReport&, CellState)> progress;  // after every state
+  /// The first scan: its cloud and detections, and the reference image with its camera.
+  std::function<void(const perception::Cloud&, const perception::DetectResult&, const hw::Image&,
+                     const perception::CameraModel&)>
+      first_scan;
+  std::function<void(const hw::Image&, const perception::TubeMouth&)> tube_located;
+  /// Every later view of the tube (before a drop, and at the end): the image, the mouth found in
+  /// it and what changed against the first view; `clear` is the verdict.
+  std::function<void(const hw::Image&, const perception::TubeMouth&, const perception::ImageChange&,
+                     bool clear)>
+      tube_checked;
+};
+
+struct CellDevices {
+  hw::Robot& robot;
+  hw::Camera& camera;
+  hw::ProfileScanner& scanner;
+};
+
+class CellController {
+ public:
+  /// The devices must be active for Run().
+  CellController(const hw::CellConfig& config, CellDevices devices, ClearOptions options = {},
+                 ClearObserver observer = {});
+  ~CellController();
+
+  /// Clears the boat; returns the report (cleared or why not). Never throws for what the cell
+  /// does (faults, timeouts, device errors end the run with stop_reason); binpick::Error only for
+  /// programming errors.
+  ClearReport Run();
+
+  /// Ends Run() at the next state boundary (and stops the robot's current command). Thread-safe.
+  void RequestStop();
+
+ private:
+  struct Impl;
+  std::unique_ptr<Impl> impl_;
+};
+
+}  // namespace binpick::control

@@ -1,0 +1,517 @@
+#include <algorithm>
+#include <atomic>
+#include <cmath>
+#include <cstdio>
+
+#include <spdlog/spdlog.h>
+
+#include <binpick/control/boat_scan.hpp>
+#include <binpick/control/cell_controller.hpp>
+#include <binpick/hw/errors.hpp>
+
+namespace binpick::control {
+
+std::string_view ToString(CellState state) {
+  switch (state) {
+    case CellState::kHome:
+      return "home";
+    case CellState::kLocateTube:
+      return "locate tube";
+    case CellState::kScan:
+      return "scan";
+    case CellState::kPerceive:
+      return "perceive";
+    case CellState::kSelect:
+      return "select";
+    case CellState::kPick:
+      return "pick";
+    case CellState::kPlace:
+      return "place";
+    case CellState::kMonitor:
+      return "monitor";
+    case CellState::kCleared:
+      return "cleared";
+    case CellState::kStopped:
+      return "stopped";
+  }
+  return "?";
+}
+
+namespace {
+template <class... F>
+struct Overloaded : F... {
+  using F::operator()...;
+};
+template <class... F>
+Overloaded(F...) -> Overloaded<F...>;
+}  // namespace
+
+std::string Describe(const CellEvent& e) {
+  return std::visit(
+      Overloaded{[](const event::Done&) -> std::string { return "done"; },
+                 [](const event::BoatEmpty&) -> std::string { return "boat empty"; },
+                 [](const event::QueueEmpty&) -> std::string { return "queue empty"; },
+                 [](const event::GraspPlanned&) -> std::string { return "grasp planned"; },
+                 [](const event::Picked&) -> std::string { return "picked"; },
+                 [](const event::SealFailed&) -> std::string { return "seal failed"; },
+                 [](const event::PickRefused&) -> std::string { return "pick refused"; },
+                 [](const event::LostInTransit&) -> std::string { return "lost in transit"; },
+                 [](const event::Placed&) -> std::string { return "placed"; },
+                 [](const event::Disturbed& d) -> std::string {
+                   return d.large ? "largely disturbed" : "disturbance checked";
+                 },
+                 [](const event::Fault& f) -> std::string { return "fault: " + f.why; }},
+      e);
+}
+
+CellState Next(CellState s, const CellEvent& e) {
+  using S = CellState;
+  if (std::holds_alternative<event::Fault>(e)) return S::kStopped;
+  auto is = [&](auto tag) { return std::holds_alternative<decltype(tag)>(e); };
+  switch (s) {
+    case S::kHome:
+      if (is(event::Done{})) return S::kLocateTube;
+      break;
+    case S::kLocateTube:
+      if (is(event::Done{})) return S::kScan;
+      break;
+    case S::kScan:
+      if (is(event::Done{})) return S::kPerceive;
+      if (is(event::BoatEmpty{})) return S::kCleared;
+      break;
+    case S::kPerceive:
+      if (is(event::Done{})) return S::kSelect;
+      if (is(event::QueueEmpty{})) return S::kScan;
+      break;
+    case S::kSelect:
+      if (is(event::GraspPlanned{})) return S::kPick;
+      if (is(event::QueueEmpty{})) return S::kScan;
+      break;
+    case S::kPick:
+      if (is(event::Picked{})) return S::kPlace;
+      if (is(event::SealFailed{})) return S::kMonitor;  // the attempt may have moved pellets
+      if (is(event::PickRefused{})) return S::kSelect;
+      break;
+    case S::kPlace:
+      if (is(event::Placed{})) return S::kMonitor;
+      if (is(event::LostInTransit{})) return S::kScan;
+      break;
+    case S::kMonitor:
+      if (const auto* d = std::get_if<event::Disturbed>(&e))
+        return d->large ? S::kScan : S::kSelect;
+      break;
+    case S::kCleared:
+    case S::kStopped:
+      break;
+  }
+  return S::kStopped;
+}
+
+// ---- The controller ---------------------------------------------------------------------------
+
+struct CellController::Impl {
+  hw::CellConfig cfg;
+  CellDevices dev;
+  ClearOptions options;
+  ClearObserver observer;
+  GraspPlanner planner;
+  ClearReport report;
+  std::atomic<bool> stop_requested{false};
+
+  struct Hypothesis {
+    perception::Detection detection;
+    int attempts = 0;
+    bool done = false;  // picked, given up or dropped
+  };
+  std::vector<Hypothesis> queue;
+  perception::Cloud cloud;
+  std::size_t current = 0;  // the hypothesis being picked
+  std::optional<GraspPlan> grasp;
+  hw::Image reference;  // the boat from the camera home pose, as it is now
+  perception::CameraModel home_camera;
+  hw::Image tube_reference;  // the tube's mouth, clear
+  int tube_reference_edges = 0;
+  perception::CameraModel tube_camera;
+  hw::Pose X_BaseTcp_tube_view = hw::Pose::Identity();
+  Eigen::Vector3d mouth = Eigen::Vector3d::Zero();
+  bool placement_pending = false;  // a pellet dropped, the mouth not yet seen clear since
+  int scans_without_pick = 0;
+  bool picked_since_scan = false;
+  double last_placed_s = 0.0;
+  double start_s = 0.0;
+
+  Impl(const hw::CellConfig& c, CellDevices d, ClearOptions o, ClearObserver obs)
+      : cfg(c),
+        dev(d),
+        options(std::move(o)),
+        observer(std::move(obs)),
+        planner(c, options.grasp) {}
+
+  double Now() const { return hw::ToSeconds(dev.robot.LatestState().stamp); }
+
+  void Log(const std::string& line) {
+    char t[32];
+    std::snprintf(t, sizeof t, "%8.2f s ", Now() - start_s);
+    report.log.push_back(t + line);
+    spdlog::info("clear: {}", line);
+  }
+
+  // Runs a robot command, timing it as motion; a result that is neither done nor a refusal is a
+  // fault event unless `allow` says otherwise.
+  hw::CommandResult Move(const hw::RobotCommand& command, double* clock_s = nullptr) {
+    const double t0 = Now();
+    hw::CommandResult r = dev.robot.Execute(command, options.command_timeout);
+    (clock_s ? *clock_s : report.motion_s) += Now() - t0;
+    return r;
+  }
+
+  static event::Fault RobotFault(const std::string& what, const hw::CommandResult& r) {
+    return {what + ": robot " + std::string(hw::ToString(r.status)) + ": " + r.detail};
+  }
+
+  hw::Image Grab() {
+    const double t0 = Now();
+    hw::Image image = dev.camera.Grab(options.camera_timeout);
+    report.camera_s += Now() - t0;
+    return image;
+  }
+
+  // ---- The states' actions ----
+
+  CellEvent Home() {
+    const hw::CommandResult r = Move(hw::HomeCommand{});
+    if (!r.Ok()) return RobotFault("home", r);
+    return event::Done{};
+  }
+
+  CellEvent LocateTube() {
+    X_BaseTcp_tube_view =
+        planner.CameraLookingDownAt(cfg.tube.X_BaseTube.translation(), options.tube_view_height_m);
+    const hw::CommandResult r = Move(hw::CameraPoseCommand{X_BaseTcp_tube_view});
+    if (!r.Ok()) return RobotFault("to the tube's view", r);
+    tube_camera = perception::CameraAt(cfg, r.state.X_BaseTcp);
+    hw::Image image = Grab();
+    const perception::TubeMouth m = perception::LocateTubeMouth(image, tube_camera, cfg.tube);
+    if (observer.tube_located) observer.tube_located(image, m);
+    if (!m.found) {
+      return event::Fault{"the tube's mouth was not found within " +
+                          std::to_string(cfg.tube.mouth_uncertainty_m * 1e3) +
+                          " mm of its nominal position: " + m.why_not +
+                          "; check the tube and tube.X_BaseTube"};
+    }
+    mouth = m.centre_Base;
+    tube_reference = std::move(image);
+    tube_reference_edges = m.edge_points;
+    report.tube_mouth_Base = mouth;
+    report.tube_offset_m = m.offset_m;
+    char line[160];
+    std::snprintf(
+        line, sizeof line,
+        "tube mouth at X %.2f Y %.2f mm, %.2f mm from nominal (bore %.2f mm, fit %.3f mm)",
+        mouth.x() * 1e3, mouth.y() * 1e3, m.offset_m * 1e3, 2 * m.radius_m * 1e3,
+        m.fit_rms_m * 1e3);
+    Log(line);
+    return event::Done{};
+  }
+
+  // The tube's mouth seen again from its view pose: still found where it was, and clear (no
+  // pellet on its rim or stuck in it); confirms the last placement.
+  std::optional<event::Fault> CheckMouth() {
+    const hw::CommandResult r = Move(hw::CameraPoseCommand{X_BaseTcp_tube_view});
+    if (!r.Ok()) return RobotFault("to the tube's view", r);
+    const hw::Image image = Grab();
+    const perception::TubeMouth m = perception::LocateTubeMouth(image, tube_camera, cfg.tube);
+    std::string problem;
+    perception::ImageChange change;
+    if (!m.found) {
+      problem = "the tube's mouth is no longer found: " + m.why_not;
+    } else if ((m.centre_Base - mouth).head<2>().norm() > 0.001) {
+      problem = "the tube's mouth moved by " +
+                std::to_string((m.centre_Base - mouth).head<2>().norm() * 1e3) + " mm";
+    } else if (m.edge_points < tube_reference_edges - 0.1 * perception::TubeSearchOptions{}.rays) {
+      // Its whole rim as in the first view: a pellet on the mouth, or sticking out of it, hides
+      // part of the bore's edge. (The intensities are not compared: the held pellet's shadow
+      // falls on the rim differently every time.)
+      problem = "the tube's mouth is not clear: its edge was found on " +
+                std::to_string(m.edge_points) + " rays, against " +
+                std::to_string(tube_reference_edges) + " when it was first located";
+      change = perception::CompareImages(tube_reference, image, options.change);
+    }
+    if (observer.tube_checked) observer.tube_checked(image, m, change, problem.empty());
+    if (!problem.empty()) {
+      return event::Fault{placement_pending ? problem + " after the last drop" : problem};
+    }
+    if (placement_pending) {
+      ++report.placements_confirmed;
+      placement_pending = false;
+    }
+    return std::nullopt;
+  }
+
+  CellEvent Scan() {
+    if (report.scans >= options.max_scans) {
+      return event::Fault{"gave up after " + std::to_string(report.scans) + " scans"};
+    }
+    if (!picked_since_scan && report.scans > 0) {
+      if (++scans_without_pick >= options.max_fruitless_scans) {
+        return event::Fault{std::to_string(scans_without_pick) +
+                            " scans in a row without a pick; what is left cannot be picked"};
+      }
+    } else {
+      scans_without_pick = 0;
+    }
+    picked_since_scan = false;
+    const hw::CommandResult r = Move(hw::CameraPoseCommand{cfg.robot.X_BaseTcp_camera_home});
+    if (!r.Ok()) return RobotFault("to the camera home pose", r);
+    home_camera = perception::CameraAt(cfg, r.state.X_BaseTcp);
+    reference = Grab();
+    const double t0 = Now();
+    const std::vector<hw::ScanCommand> plan = DefaultBoatScan(cfg, dev.scanner.Info());
+    BoatScan scan = ScanBoat(dev.robot, dev.scanner, cfg, plan, options.command_timeout);
+    report.scan_s += Now() - t0;
+    ++report.scans;
+    cloud = std::move(scan.cloud);
+    const EmptinessCheck empty = CheckEmpty(cloud, cfg.boat);
+    char line[200];
+    std::snprintf(line, sizeof line,
+                  "scan %d: %zu points, %.0f mm^2 above the floor (highest %.1f mm), %.0f%% of "
+                  "the floor seen",
+                  report.scans, cloud.points_m.size(), empty.occupied_area_m2 * 1e6,
+                  empty.highest_m * 1e3, empty.seen_fraction * 100);
+    Log(line);
+    if (empty.empty) {
+      if (placement_pending) {
+        if (std::optional<event::Fault> f = CheckMouth()) return *f;
+      }
+      return event::BoatEmpty{};
+    }
+    return event::Done{};
+  }
+
+  CellEvent Perceive() {
+    const perception::DetectResult result =
+        perception::Detect(cloud, cfg.boat, cfg.pellet, options.detect);
+    report.perception_s += result.latency_s;
+    queue.clear();
+    for (const perception::Detection& d : result.detections) queue.push_back({d, 0, false});
+    report.hypotheses += static_cast<int>(queue.size());
+    planner.SetScene(cloud);
+    if (report.scans == 1 && observer.first_scan)
+      observer.first_scan(cloud, result, reference, home_camera);
+    Log(std::to_string(queue.size()) + " pellets detected in " +
+        std::to_string(static_cast<int>(result.latency_s * 1e3)) + " ms" +
+        (queue.empty() ? ": " + result.empty_reason : ""));
+    if (queue.empty()) return event::QueueEmpty{};
+    return event::Done{};
+  }
+
+  CellEvent Select() {
+    const hw::Joints q_now = dev.robot.LatestState().joints;
+    for (std::size_t i = 0; i < queue.size(); ++i) {
+      Hypothesis& h = queue[i];
+      if (h.done) continue;
+      std::variant<GraspPlan, GraspRejection> plan = planner.PlanGrasp(h.detection, q_now);
+      if (GraspPlan* g = std::get_if<GraspPlan>(&plan)) {
+        current = i;
+        grasp = std::move(*g);
+        if (grasp->tilt_deg > 0) ++report.tilted_grasps;
+        return event::GraspPlanned{};
+      }
+      ++report.grasps_rejected;
+      h.done = true;  // skipped for now: the next scan sees it again
+      const perception::Detection& d = h.detection;
+      char line[240];
+      std::snprintf(line, sizeof line, "skipped the %s pellet at X %.1f Y %.1f Z %.1f mm: %s",
+                    std::string(hw::ToString(d.posture)).c_str(), d.centre_Base.x() * 1e3,
+                    d.centre_Base.y() * 1e3, d.centre_Base.z() * 1e3,
+                    std::get<GraspRejection>(plan).why.c_str());
+      Log(line);
+    }
+    return event::QueueEmpty{};
+  }
+
+  CellEvent Pick() {
+    Hypothesis& h = queue[current];
+    ++h.attempts;
+    ++report.attempts;
+    const hw::CommandResult r = Move(hw::PickCommand{grasp->X_BaseTcp_grasp, grasp->approach_m});
+    if (r.status == hw::CommandStatus::kRefused) {
+      ++report.pick_refusals;
+      h.done = true;
+      Log("pick refused: " + r.detail);
+      return event::PickRefused{};
+    }
+    if (!r.Ok()) {
+      ++report.robot_faults;
+      return RobotFault("pick", r);
+    }
+    if (!r.state.vacuum) {
+      ++report.seal_failures;
+      if (h.attempts >= options.max_attempts_per_pellet) h.done = true;
+      Log("no vacuum after the pick (attempt " + std::to_string(h.attempts) + ")");
+      return event::SealFailed{};
+    }
+    ++report.picks;
+    h.done = true;
+    picked_since_scan = true;
+    planner.RemoveFromScene(h.detection);
+    return event::Picked{};
+  }
+
+  CellEvent LostInTransit(const std::string& detail) {
+    ++report.lost_in_transit;
+    Log("pellet lost in transit (" + detail + "); rescanning to find it");
+    std::string why;
+    if (!dev.robot.AcknowledgeFault(&why)) {
+      return event::Fault{"the robot's fault after losing a pellet cannot be cleared: " + why};
+    }
+    return event::LostInTransit{};
+  }
+
+  CellEvent Place() {
+    // Past the tube's view: the mouth seen again (and the last pellet seen gone into it).
+    if (std::optional<event::Fault> f = CheckMouth()) {
+      // The robot may have faulted because the vacuum dropped on the way.
+      const hw::RobotState s = dev.robot.LatestState();
+      if (s.fault && !s.vacuum) return LostInTransit(f->why);
+      return *f;
+    }
+    std::string why;
+    const std::optional<DropPlan> drop =
+        planner.PlanDrop(*grasp, mouth, dev.robot.LatestState().joints, &why);
+    if (!drop) {
+      return event::Fault{"no drop pose into the tube for the held pellet: " + why +
+                          " (the pellet is still on the cup)"};
+    }
+    const hw::CommandResult r = Move(hw::DropCommand{drop->X_BaseTcp, drop->approach_m});
+    if (r.status == hw::CommandStatus::kFault && !r.state.vacuum) {
+      return LostInTransit(r.detail);
+    }
+    if (!r.Ok()) {
+      ++report.robot_faults;
+      return RobotFault("drop", r);
+    }
+    ++report.pellets_removed;
+    placement_pending = true;
+    const double now = Now();
+    report.cycle_s.push_back(now - last_placed_s);
+    last_placed_s = now;
+    return event::Placed{};
+  }
+
+  CellEvent Monitor() {
+    const hw::CommandResult r = Move(hw::CameraPoseCommand{cfg.robot.X_BaseTcp_camera_home});
+    if (!r.Ok()) return RobotFault("to the camera home pose", r);
+    home_camera = perception::CameraAt(cfg, r.state.X_BaseTcp);
+    hw::Image now = Grab();
+    const perception::ImageChange change =
+        perception::CompareImages(reference, now, options.change);
+    reference = std::move(now);
+    // The pellet's footprint in the image, and the picked pellet's own change.
+    const double depth =
+        (home_camera.X_BaseCamera.inverse() * cfg.boat.X_BaseBoat.translation()).z();
+    const double r_px = 0.5 * cfg.pellet.diameter_m / home_camera.PixelSizeAt(depth);
+    const double footprint_px = M_PI * r_px * r_px;
+    int own = 0;
+    if (grasp) {
+      if (const auto px = home_camera.Project(grasp->detection.centre_Base))
+        own = change.CountNear(*px, 1.6 * r_px);
+    }
+    int dropped = 0;
+    for (Hypothesis& h : queue) {
+      if (h.done) continue;
+      const std::optional<Eigen::Vector2d> px = home_camera.Project(h.detection.centre_Base);
+      if (!px || change.CountNear(*px, 1.2 * r_px) > 0.05 * footprint_px) {
+        h.done = true;
+        ++dropped;
+      }
+    }
+    report.hypotheses_dropped += dropped;
+    const double elsewhere = (change.changed_px - own) / footprint_px;
+    const bool large = elsewhere > options.large_disturbance_pellets;
+    if (large) ++report.large_disturbances;
+    if (dropped > 0 || large) {
+      char line[160];
+      std::snprintf(line, sizeof line,
+                    "the image changed beyond the pick (%.1f pellet footprints): %d hypotheses "
+                    "dropped%s",
+                    elsewhere, dropped, large ? "; rescanning" : "");
+      Log(line);
+    }
+    grasp.reset();
+    return event::Disturbed{large};
+  }
+
+  CellEvent Perform(CellState s) {
+    try {
+      switch (s) {
+        case CellState::kHome:
+          return Home();
+        case CellState::kLocateTube:
+          return LocateTube();
+        case CellState::kScan:
+          return Scan();
+        case CellState::kPerceive:
+          return Perceive();
+        case CellState::kSelect:
+          return Select();
+        case CellState::kPick:
+          return Pick();
+        case CellState::kPlace:
+          return Place();
+        case CellState::kMonitor:
+          return Monitor();
+        case CellState::kCleared:
+        case CellState::kStopped:
+          break;
+      }
+    } catch (const std::exception& e) {
+      return event::Fault{std::string(ToString(s)) + ": " + e.what()};
+    }
+    return event::Fault{"no action in state " + std::string(ToString(s))};
+  }
+
+  ClearReport Run() {
+    start_s = Now();
+    last_placed_s = start_s;
+    CellState state = CellState::kHome;
+    while (state != CellState::kCleared && state != CellState::kStopped) {
+      if (stop_requested) {
+        report.stop_reason = "stopped on request";
+        state = CellState::kStopped;
+        break;
+      }
+      const CellEvent e = Perform(state);
+      const CellState next = Next(state, e);
+      if (const auto* f = std::get_if<event::Fault>(&e)) {
+        report.stop_reason = f->why;
+        Log("stopped in " + std::string(ToString(state)) + ": " + f->why);
+      } else if (next == CellState::kStopped) {
+        report.stop_reason = "event '" + Describe(e) + "' in state " +
+                             std::string(ToString(state)) + " is not expected";
+        Log(report.stop_reason);
+      }
+      state = next;
+      report.total_s = Now() - start_s;
+      if (observer.progress) observer.progress(report, state);
+    }
+    report.cleared = state == CellState::kCleared;
+    report.total_s = Now() - start_s;
+    return report;
+  }
+};
+
+CellController::CellController(const hw::CellConfig& config, CellDevices devices,
+                               ClearOptions options, ClearObserver observer)
+    : impl_(std::make_unique<Impl>(config, devices, std::move(options), std::move(observer))) {}
+
+CellController::~CellController() = default;
+
+ClearReport CellController::Run() { return impl_->Run(); }
+
+void CellController::RequestStop() {
+  impl_->stop_requested = true;
+  impl_->dev.robot.Stop();
+}
+
+}  // namespace binpick::control

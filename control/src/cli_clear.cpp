@@ -1,0 +1,251 @@
+// binpick clear: clears a boat. On the twin (the default): a seeded pile, the simulated robot,
+// scanner and camera, the cell controller; a progress line while it runs; report.json with the
+// counts and times, and pictures (the first scan with its detections, the tube's mouth found,
+// the final state). Exit code 0 only when the boat is cleared with every pellet in the collector.
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <filesystem>
+#include <memory>
+#include <ostream>
+#include <string>
+
+#include <lodepng.h>
+#include <nlohmann/json.hpp>
+
+#include <binpick/control/cell_controller.hpp>
+#include <binpick/hw/cell_config.hpp>
+#include <binpick/hw/errors.hpp>
+
+#include "commands.hpp"
+#include "twin_cell.hpp"
+#include "twin_output.hpp"
+
+namespace binpick::control::internal {
+
+namespace {
+
+struct ClearArgs : PileArgs {
+  std::string report = "out/clear";
+  std::string robot = "twin";
+  std::vector<double> tube_offset_mm;
+};
+
+void WriteGreyPng(const hw::Image& image, const std::filesystem::path& file) {
+  const unsigned e =
+      lodepng_encode_file(file.c_str(), image.pixels.data(), static_cast<unsigned>(image.width),
+                          static_cast<unsigned>(image.height), LCT_GREY, 8);
+  if (e) throw Error("cannot write " + file.string() + ": " + lodepng_error_text(e));
+}
+
+// The tube's view with the located mouth drawn (white circle) over it.
+void WriteTubePng(hw::Image image, const perception::TubeMouth& m,
+                  const std::filesystem::path& file) {
+  if (m.found) {
+    for (int k = 0; k < 720; ++k) {
+      const double t = 2 * M_PI * k / 720;
+      const int u = static_cast<int>(std::lround(m.centre_px.x() + m.radius_px * std::cos(t)));
+      const int v = static_cast<int>(std::lround(m.centre_px.y() + m.radius_px * std::sin(t)));
+      if (u >= 0 && v >= 0 && u < image.width && v < image.height)
+        image.pixels[static_cast<std::size_t>(v * image.width + u)] = 255;
+    }
+  }
+  WriteGreyPng(image, file);
+}
+
+int Clear(CliContext& ctx, const ClearArgs& a) {
+  if (a.robot != "twin") {
+    ctx.err << "binpick clear: --robot " << a.robot
+            << " is not available yet: only the twin (the KUKA link and the real sensors come "
+               "with their own work)\n";
+    return 2;
+  }
+  const hw::CellConfig cfg = hw::LoadCellConfig(a.config);
+  const std::filesystem::path out = PrepareOutputFolder(a.report);
+  const auto wall0 = std::chrono::steady_clock::now();
+  TwinCellOptions to;
+  to.pile = a;
+  if (!a.tube_offset_mm.empty()) {
+    to.tube_offset_m = Eigen::Vector2d(a.tube_offset_mm[0], a.tube_offset_mm[1]) * 1e-3;
+  }
+  std::unique_ptr<TwinCell> cell = TwinCell::Make(cfg, to, ctx.err);
+  const int initial = cell->world.PelletCount();
+  ctx.err << initial << " pellets settled in " << cell->world.SettleTime()
+          << " s simulated; clearing\n";
+  const double sim0 = cell->world.Time();
+
+  ClearObserver observer;
+  int shown_removed = -1;
+  int shown_scans = -1;
+  observer.progress = [&](const ClearReport& r, CellState) {
+    if (r.pellets_removed == shown_removed && r.scans == shown_scans) return;
+    shown_removed = r.pellets_removed;
+    shown_scans = r.scans;
+    int left = 0;
+    for (const twin::PelletTruth& t : cell->world.Truth())
+      if (t.location == twin::PelletLocation::kBoat || t.location == twin::PelletLocation::kHeld)
+        ++left;
+    const double sim = cell->world.Time() - sim0;
+    const double rate = sim > 0 ? r.pellets_removed / sim * 3600 : 0.0;
+    const double eta = r.pellets_removed > 0 ? left * sim / r.pellets_removed : 0.0;
+    const double wall =
+        std::chrono::duration<double>(std::chrono::steady_clock::now() - wall0).count();
+    char line[240];
+    std::snprintf(line, sizeof line,
+                  "pellets left %d | placed %d | picks %d/%d attempts | failures %d | scans %d | "
+                  "%.0f pellets/h | %.0f s simulated, %.0f s wall | about %.0f s simulated left\n",
+                  left, r.pellets_removed, r.picks, r.attempts, r.seal_failures + r.lost_in_transit,
+                  r.scans, rate, sim, wall, eta);
+    ctx.err << line << std::flush;
+  };
+  observer.first_scan = [&](const perception::Cloud& cloud, const perception::DetectResult& d,
+                            const hw::Image& image, const perception::CameraModel&) {
+    WriteDetectionPng(cloud, d, cfg, out / "first_scan_detections.png");
+    WriteGreyPng(image, out / "first_image.png");
+  };
+  observer.tube_located = [&](const hw::Image& image, const perception::TubeMouth& m) {
+    WriteTubePng(image, m, out / "tube_mouth.png");
+  };
+
+  observer.tube_checked = [&](const hw::Image& image, const perception::TubeMouth& m,
+                              const perception::ImageChange& change, bool clear) {
+    // The last view of the tube, and the changes in it (white) when it was not clear.
+    WriteTubePng(image, m, out / "tube_last_view.png");
+    if (!clear && !change.mask.empty()) {
+      hw::Image mask = image;
+      mask.pixels = change.mask;
+      WriteGreyPng(mask, out / "tube_change.png");
+    }
+  };
+  CellController controller(cfg, {cell->robot, cell->camera, cell->scanner}, ClearOptions{},
+                            observer);
+  const ClearReport r = controller.Run();
+
+  // What the twin knows: where every pellet ended, and what the robot touched.
+  cell->world.Step(0.5);  // the last pellet down the tube
+  int in_collector = 0;
+  int in_boat = 0;
+  int lost = 0;
+  int in_tube = 0;
+  for (const twin::PelletTruth& t : cell->world.Truth()) {
+    switch (t.location) {
+      case twin::PelletLocation::kCollector:
+        ++in_collector;
+        break;
+      case twin::PelletLocation::kBoat:
+      case twin::PelletLocation::kHeld:
+        ++in_boat;
+        break;
+      case twin::PelletLocation::kTube:
+        ++in_tube;
+        break;
+      case twin::PelletLocation::kLost:
+        ++lost;
+        break;
+    }
+  }
+  int collisions = 0;
+  int pellet_contacts = 0;
+  nlohmann::json collisions_json = nlohmann::json::array();
+  for (const twin::Collision& c : cell->robot.Collisions()) {
+    const bool with_pellet = c.other_geom.rfind("pellet_", 0) == 0;
+    (with_pellet ? pellet_contacts : collisions) += 1;
+    if (!with_pellet)
+      collisions_json.push_back({{"time_s", c.time_s},
+                                 {"robot_geom", c.robot_geom},
+                                 {"other_geom", c.other_geom},
+                                 {"penetration_mm", c.penetration_m * 1e3}});
+  }
+  cell->world.WriteTopViewPng(out / "final_state.png");
+  cell->world.WriteOverviewPng(out / "final_overview.png");
+  const double wall_s =
+      std::chrono::duration<double>(std::chrono::steady_clock::now() - wall0).count();
+  const bool success = r.cleared && in_collector == initial && lost == 0;
+  const double sim_s = cell->world.Time() - sim0;
+  const nlohmann::json report = {
+      {"cleared", r.cleared},
+      {"success", success},
+      {"stop_reason", r.stop_reason},
+      {"seed", a.seed},
+      {"layers", a.layers},
+      {"pellets_initial", initial},
+      {"pellets_in_collector", in_collector},
+      {"pellets_left", in_boat},
+      {"pellets_in_tube", in_tube},
+      {"pellets_lost", lost},
+      {"pellets_placed_by_controller", r.pellets_removed},
+      {"placements_confirmed", r.placements_confirmed},
+      {"attempts", r.attempts},
+      {"picks", r.picks},
+      {"grasp_success", r.attempts > 0 ? static_cast<double>(r.picks) / r.attempts : 0.0},
+      {"seal_failures", r.seal_failures},
+      {"lost_in_transit", r.lost_in_transit},
+      {"pick_refusals", r.pick_refusals},
+      {"grasps_rejected", r.grasps_rejected},
+      {"tilted_grasps", r.tilted_grasps},
+      {"collisions", collisions},
+      {"collision_list", collisions_json},
+      {"tool_pellet_contacts", pellet_contacts},
+      {"robot_faults", r.robot_faults},
+      {"scans", r.scans},
+      {"hypotheses", r.hypotheses},
+      {"hypotheses_dropped_by_disturbance", r.hypotheses_dropped},
+      {"large_disturbances", r.large_disturbances},
+      {"cycle_time_s_mean", r.pellets_removed > 0 ? r.total_s / r.pellets_removed : 0.0},
+      {"sim_time_s", sim_s},
+      {"wall_time_s", wall_s},
+      {"time_s",
+       {{"scan", r.scan_s},
+        {"perception", r.perception_s},
+        {"motion", r.motion_s},
+        {"camera", r.camera_s}}},
+      {"tube_offset_true_mm", {cell->tube_offset_m.x() * 1e3, cell->tube_offset_m.y() * 1e3}},
+      {"tube_mouth_found_mm",
+       {r.tube_mouth_Base.x() * 1e3, r.tube_mouth_Base.y() * 1e3, r.tube_mouth_Base.z() * 1e3}},
+      {"tube_localisation_error_mm",
+       r.tube_mouth_Base.isZero() ? -1.0
+                                  : (r.tube_mouth_Base.head<2>() -
+                                     cell->world_config.tube.X_BaseTube.translation().head<2>())
+                                            .norm() *
+                                        1e3},
+      {"log", r.log},
+      {"pictures",
+       {"first_scan_detections.png", "first_image.png", "tube_mouth.png", "final_state.png",
+        "final_overview.png"}}};
+  WriteText(out / "report.json", report.dump(2) + "\n");
+  char line[300];
+  std::snprintf(line, sizeof line,
+                "%s: %d of %d pellets in the collector, %d left, %d lost; %d picks of %d "
+                "attempts, %d scans, %d collisions; %.1f s simulated (%.2f s per pellet), %.1f s "
+                "wall\n",
+                success ? "cleared" : "NOT cleared", in_collector, initial, in_boat, lost, r.picks,
+                r.attempts, r.scans, collisions, sim_s,
+                r.pellets_removed > 0 ? r.total_s / r.pellets_removed : 0.0, wall_s);
+  ctx.out << line;
+  if (!r.cleared) ctx.err << "stopped: " << r.stop_reason << "\n";
+  ctx.out << "report: " << (out / "report.json").string() << "\n";
+  return success ? 0 : 1;
+}
+
+}  // namespace
+
+void AddClearCommand(CLI::App& app, CliContext& ctx) {
+  auto a = std::make_shared<ClearArgs>();
+  CLI::App* clear = app.add_subcommand(
+      "clear",
+      "Clear a boat: scan, find the pellets, pick each with suction and drop it into the tube "
+      "until a scan shows the boat empty. On the twin: a seeded pile; writes report.json and "
+      "pictures to --report");
+  AddPileOptions(*clear, *a, "seed of the pile, the tube's offset and the sensors' noise");
+  clear->add_option("--report", a->report, "output folder for report.json and the pictures")
+      ->capture_default_str();
+  clear->add_option("--robot", a->robot, "twin (the default)")->capture_default_str();
+  clear
+      ->add_option("--tube-offset-mm", a->tube_offset_mm,
+                   "the twin's tube off its nominal position by X Y mm (default: seeded, within "
+                   "the configured uncertainty)")
+      ->expected(2);
+  clear->callback(Guarded(ctx, [&ctx, a] { return Clear(ctx, *a); }));
+}
+
+}  // namespace binpick::control::internal
