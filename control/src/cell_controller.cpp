@@ -187,6 +187,7 @@ struct CellController::Impl {
   CellEvent LocateTube() {
     X_BaseTcp_tube_view =
         planner.CameraLookingDownAt(cfg.tube.X_BaseTube.translation(), options.tube_view_height_m);
+    planner.SetTubeView(X_BaseTcp_tube_view);
     const hw::CommandResult r = Move(hw::CameraPoseCommand{X_BaseTcp_tube_view});
     if (!r.Ok()) return RobotFault("to the tube's view", r);
     tube_camera = perception::CameraAt(cfg, r.state.X_BaseTcp);

@@ -5,6 +5,7 @@
 #include <chrono>
 #include <cmath>
 #include <cstdio>
+#include <cstdlib>
 #include <filesystem>
 #include <memory>
 #include <ostream>
@@ -97,6 +98,11 @@ int Clear(CliContext& ctx, const ClearArgs& a) {
                   left, r.pellets_removed, r.picks, r.attempts, r.seal_failures + r.lost_in_transit,
                   r.scans, rate, sim, wall, eta);
     ctx.err << line << std::flush;
+    if (std::getenv("BINPICK_DEBUG_PELLET")) {
+      const int id = std::atoi(std::getenv("BINPICK_DEBUG_PELLET"));
+      const Eigen::Vector3d c = cell->world.PelletPose(id).translation() * 1e3;
+      ctx.err << "DEBUG pellet " << id << " " << c.transpose() << " " << ToString(cell->world.Location(id)) << "\n";
+    }
   };
   observer.first_scan = [&](const perception::Cloud& cloud, const perception::DetectResult& d,
                             const hw::Image& image, const perception::CameraModel&) {
@@ -127,6 +133,7 @@ int Clear(CliContext& ctx, const ClearArgs& a) {
   int in_boat = 0;
   int lost = 0;
   int in_tube = 0;
+  nlohmann::json lost_json = nlohmann::json::array();
   for (const twin::PelletTruth& t : cell->world.Truth()) {
     switch (t.location) {
       case twin::PelletLocation::kCollector:
@@ -139,9 +146,12 @@ int Clear(CliContext& ctx, const ClearArgs& a) {
       case twin::PelletLocation::kTube:
         ++in_tube;
         break;
-      case twin::PelletLocation::kLost:
+      case twin::PelletLocation::kLost: {
         ++lost;
+        const Eigen::Vector3d c = t.X_BasePellet.translation() * 1e3;
+        lost_json.push_back({{"id", t.id}, {"position_mm", {c.x(), c.y(), c.z()}}});
         break;
+      }
     }
   }
   int collisions = 0;
@@ -173,6 +183,7 @@ int Clear(CliContext& ctx, const ClearArgs& a) {
       {"pellets_left", in_boat},
       {"pellets_in_tube", in_tube},
       {"pellets_lost", lost},
+      {"lost_pellets", lost_json},
       {"pellets_placed_by_controller", r.pellets_removed},
       {"placements_confirmed", r.placements_confirmed},
       {"attempts", r.attempts},

@@ -77,6 +77,7 @@ struct GraspPlanner::Impl {
   std::vector<Object> cells;  // the scanned scene, one column per occupied grid cell
   std::vector<Eigen::Vector3d> cell_tops_Base;  // the top centre of each column
   std::vector<char> removed;                    // columns of pellets picked since the scan
+  std::optional<hw::Pose> tube_view;            // where the tool goes after a pick
 
   // The tool's solids as query objects: against the fixed cell and against the scene (the cup
   // with its own, smaller clearance), and the held pellet.
@@ -101,6 +102,20 @@ struct GraspPlanner::Impl {
           s.name == "tool_cup" ? options.cup_clearance_m : options.scene_clearance_m;
       tool_vs_scene.push_back(
           MakeQuery(s.kind, s.half_extents_m, inflate, s.X_FlangeSolid, s.name));
+    }
+    // The arm's wrist behind the flange (the KR 5's links 5 and 6: a capsule of 50 mm radius
+    // about the wrist centre, 105 mm behind the flange, turning with A5): a sphere holding both,
+    // against the fixed cell only.
+    {
+      auto q = std::make_unique<Query>();
+      q->shape = std::make_unique<btSphereShape>(0.105 + options.wall_clearance_m);
+      q->shape->setMargin(kShapeMargin);
+      q->object.setCollisionShape(q->shape.get());
+      q->object.setUserIndex(-1);
+      q->object.setUserIndex2(-1);
+      q->X_FlangeSolid = hw::MakePose(Eigen::Vector3d(0, 0, -0.105));
+      q->name = "the arm's wrist";
+      tool_vs_fixed.push_back(std::move(q));
     }
     const Eigen::Vector3d pellet(cfg.pellet.diameter_m / 2, cfg.pellet.diameter_m / 2,
                                  cfg.pellet.length_m / 2);
@@ -281,6 +296,21 @@ struct GraspPlanner::Impl {
     return std::nullopt;
   }
 
+  // What a PTP from q_from to q_to (joint interpolation, as the robot moves) would touch of the
+  // fixed cell, with the held pellet if any; sampled every 2 deg of the largest axis motion.
+  std::optional<std::string> PtpCollides(const hw::Joints& q_from, const hw::Joints& q_to,
+                                         const hw::Pose* X_TcpPellet) {
+    const double largest = (q_to - q_from).cwiseAbs().maxCoeff();
+    const int n = std::max(4, static_cast<int>(std::ceil(largest / hw::DegToRad(2.0))));
+    for (int k = 1; k <= n; ++k) {
+      const hw::Joints q = q_from + (q_to - q_from) * (static_cast<double>(k) / n);
+      if (std::optional<std::string> hit = Collides(kin.Forward(q), X_TcpPellet, nullptr, false,
+                                                    false))
+        return hit;
+    }
+    return std::nullopt;
+  }
+
   // The inverse solution nearest q_near inside the envelope, or why not.
   std::optional<hw::Joints> Reach(const hw::Pose& X, const hw::Joints& q_near,
                                   std::string* why) const {
@@ -324,6 +354,8 @@ GraspPlanner::GraspPlanner(const hw::CellConfig& config, GraspOptions options)
 GraspPlanner::~GraspPlanner() = default;
 
 void GraspPlanner::SetScene(const perception::Cloud& cloud) { impl_->SetScene(cloud); }
+
+void GraspPlanner::SetTubeView(const hw::Pose& X_BaseTcp) { impl_->tube_view = X_BaseTcp; }
 
 void GraspPlanner::RemoveFromScene(const perception::Detection& detection) {
   impl_->Remove(detection);
@@ -425,6 +457,16 @@ std::variant<GraspPlan, GraspRejection> GraspPlanner::PlanGrasp(const perception
           hit = m.Collides(m.kin.Forward(q), nullptr, &excluded, true, false);
           if (hit) *hit = "on the way there: " + *hit;
         }
+        // With the pellet, from above the grasp to the tube's view.
+        if (!hit && m.tube_view) {
+          std::string w;
+          const std::optional<hw::Joints> q_view = m.Reach(*m.tube_view, *q_above, &w);
+          if (!q_view) {
+            hit = "the tube's view from there: " + w;
+          } else if ((hit = m.PtpCollides(*q_above, *q_view, &X_TcpPellet))) {
+            *hit = "on the way to the tube: " + *hit;
+          }
+        }
         if (hit) {
           rejection.why = *hit;
           continue;
@@ -480,7 +522,8 @@ std::optional<DropPlan> GraspPlanner::PlanDrop(const GraspPlan& grasp,
         last = "down to the tube: " + w;
         continue;
       }
-      std::optional<std::string> hit;
+      std::optional<std::string> hit = m.PtpCollides(q_near, *q_above, &grasp.X_TcpPellet);
+      if (hit) *hit = "on the way to above the tube: " + *hit;
       for (double s = 0.0; s <= approach + 1e-9 && !hit; s += 2 * m.options.path_step_m) {
         hw::Pose Xs = X;
         Xs.translation() += s * up;

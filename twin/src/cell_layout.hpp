@@ -62,6 +62,7 @@ inline std::string SuctionWeldName(int i) { return "suction_" + std::to_string(i
 // Tool dimensions the configuration does not hold, m.
 inline constexpr double kCupLength = hw::kCupLength_m;  // bellows cup below the rod
 inline constexpr double kCollectorDepth = 0.06;
+inline constexpr double kCollectorWidth = 0.14;  // square, inside: holds a few hundred pellets
 inline constexpr double kCollectorGap = 0.005;  // between the tube's end and the collector's rim
 
 }  // namespace binpick::twin::internal

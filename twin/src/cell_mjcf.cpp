@@ -305,7 +305,7 @@ std::string internal::BuildCellMjcf(const hw::CellConfig& config,
   }
   x << "      <body name=\"collector\" pos=\"0 0 "
     << Num(-tube.length_m - kCollectorGap - kCollectorDepth) << "\">\n";
-  x << OpenBox("collector_", 0.05, 0.05, kCollectorDepth, 0.003, "0.3 0.5 0.3 1", FixedCategory());
+  x << OpenBox("collector_", kCollectorWidth, kCollectorWidth, kCollectorDepth, 0.003, "0.3 0.5 0.3 1", FixedCategory());
   x << "      </body>\n";
   x << "    </body>\n";
 

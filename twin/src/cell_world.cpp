@@ -75,6 +75,7 @@ struct CellWorld::Impl {
     int dof = -1;   // ... and in qvel (6 values)
     int weld = -1;  // the suction weld's equality id
     bool asleep = false;
+    bool retired = false;  // at rest in the collector: out of the simulation for good
     int calm_checks = 0;           // sleep checks in a row it has been at rest while awake
     std::array<mjtNum, 7> rest{};  // qpos while asleep
     // Its inertial properties as compiled, restored when it wakes.
@@ -418,15 +419,25 @@ void CellWorld::Impl::UpdateSleep(bool check_rest) {
   // What moves wakes what sleeps near it: the robot every step (it is fast), moving pellets at
   // each check.
   std::vector<Eigen::Vector3d> moving;
+  std::vector<double> moving_reach;
+  const double collector_top_z =
+      (config.tube.X_BaseTube * Eigen::Vector3d(0, 0, -config.tube.length_m - kCollectorGap)).z();
   if (check_rest) {
     for (std::size_t i = 0; i < pellets.size(); ++i) {
       Pellet& p = pellets[i];
       if (p.asleep) continue;
       const double speed = Speed(p);
-      const bool calm =
-          speed < physics.sleep_speed_mps && Spin(p) < 0.2 && static_cast<int>(i) != held;
-      if (speed >= physics.wake_speed_mps || static_cast<int>(i) == held)
+      // Below the tube's end (in the collector) a pellet still spinning on its end counts as
+      // calm: it is out of the boat for good, and torsional friction takes seconds to stop it.
+      const bool below_tube = Centre(p).z() < collector_top_z;
+      const bool calm = speed < physics.sleep_speed_mps && (Spin(p) < 0.2 || below_tube) &&
+                        static_cast<int>(i) != held;
+      if (speed >= physics.wake_speed_mps || static_cast<int>(i) == held) {
         moving.push_back(Centre(p));
+        // A fast pellet (one falling into the collector) covers ground between two checks: it
+        // wakes what it could reach before the next one.
+        moving_reach.push_back(reach + 2.0 * speed * check_every * model->opt.timestep);
+      }
       p.calm_checks = calm ? p.calm_checks + 1 : 0;
     }
   }
@@ -438,13 +449,21 @@ void CellWorld::Impl::UpdateSleep(bool check_rest) {
     if (!p.asleep && !(check_rest && p.calm_checks >= calm_checks_to_sleep)) continue;
     const Eigen::Vector3d c = Centre(p);
     const bool robot_near = RobotDistance(c) < PelletHalfDiagonal(config.pellet) + robot_reach;
+    if (p.retired) continue;
     if (p.asleep) {
       bool wake = robot_near;
       for (std::size_t k = 0; !wake && k < moving.size(); ++k)
-        wake = (moving[k] - c).squaredNorm() < reach * reach;
+        wake = (moving[k] - c).squaredNorm() < moving_reach[k] * moving_reach[k];
       if (wake) Wake(p);
     } else if (!robot_near) {
       Sleep(p);
+      // At rest in the collector it is placed for good: it leaves the simulation (touches
+      // nothing; the next pellet down the tube falls through to the collector's floor) so that
+      // a filling collector neither costs time nor is shaken by what falls in.
+      if (c.z() < collector_top_z) {
+        p.retired = true;
+        SetCategory(p, 0, 0);
+      }
     }
   }
 }
@@ -700,7 +719,7 @@ PelletLocation CellWorld::Location(int id) const {
     return PelletLocation::kTube;
   }
   const double collector_top = -tube.length_m - kCollectorGap;
-  if (std::abs(p_Tube.x()) <= 0.025 && std::abs(p_Tube.y()) <= 0.025 &&
+  if (std::abs(p_Tube.x()) <= kCollectorWidth / 2 && std::abs(p_Tube.y()) <= kCollectorWidth / 2 &&
       p_Tube.z() <= collector_top && p_Tube.z() >= collector_top - kCollectorDepth) {
     return PelletLocation::kCollector;
   }

@@ -71,6 +71,9 @@ class GraspPlanner {
 
   /// The scanned scene the tool must keep clear of (replaces the last one).
   void SetScene(const perception::Cloud& cloud);
+  /// Where the tool goes with a pellet after a pick (the camera's view of the tube): grasps whose
+  /// way there collides are refused.
+  void SetTubeView(const hw::Pose& X_BaseTcp);
   /// Leaves a pellet's volume out of the scene from now on (it was picked).
   void RemoveFromScene(const perception::Detection& detection);
 
