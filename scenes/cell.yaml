@@ -12,13 +12,13 @@ robot:
   backend: twin                  # twin | kuka
   home_deg: [0, -90, 90, 0, 90, 0]
   # TCP pose from which the flange camera images the whole boat.
-  camera_home: {xyz_mm: [750, 70, 600], abc_deg: [180, 0, 180]}
+  camera_home: {xyz_mm: [750, 70, 440], abc_deg: [180, 0, 180]}
   pose_history_s: 30             # how long published poses are kept for scan tagging
   speeds:
     ptp_percent: 50              # of each axis's maximum speed ($VEL_AXIS)
     acceleration_percent: 50     # $ACC_AXIS
     lin_mm_s: 250                # $VEL.CP for LIN moves
-    scan_mm_s: 50                # during the laser sweep
+    scan_mm_s: 100               # during the laser sweep (0.5 mm between profiles at 200 Hz)
     approach_mm: 50              # pick approach distance above the grasp
   kuka:                          # the PC side of the RSI Ethernet link (PROTOCOL.md)
     listen_address: 0.0.0.0
@@ -51,7 +51,7 @@ camera:
 scanner:
   backend: twin                  # twin | scancontrol
   model: scanCONTROL2900-50
-  profile_rate_hz: 100
+  profile_rate_hz: 200
   points_per_profile: 1280       # 160, 320, 640 or 1280
   exposure_us: 1000
   scancontrol:

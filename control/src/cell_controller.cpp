@@ -161,7 +161,11 @@ struct CellController::Impl {
   hw::CommandResult Move(const hw::RobotCommand& command, double* clock_s = nullptr) {
     const double t0 = Now();
     hw::CommandResult r = dev.robot.Execute(command, options.command_timeout);
-    (clock_s ? *clock_s : report.motion_s) += Now() - t0;
+    const double dt = Now() - t0;
+    (clock_s ? *clock_s : report.motion_s) += dt;
+    if (std::holds_alternative<hw::CameraPoseCommand>(command)) report.camera_moves_s += dt;
+    if (std::holds_alternative<hw::PickCommand>(command)) report.pick_moves_s += dt;
+    if (std::holds_alternative<hw::DropCommand>(command)) report.drop_moves_s += dt;
     return r;
   }
 
@@ -262,14 +266,16 @@ struct CellController::Impl {
       scans_without_pick = 0;
     }
     picked_since_scan = false;
-    const hw::CommandResult r = Move(hw::CameraPoseCommand{cfg.robot.X_BaseTcp_camera_home});
-    if (!r.Ok()) return RobotFault("to the camera home pose", r);
-    home_camera = perception::CameraAt(cfg, r.state.X_BaseTcp);
-    reference = Grab();
     const double t0 = Now();
     const std::vector<hw::ScanCommand> plan = DefaultBoatScan(cfg, dev.scanner.Info());
     BoatScan scan = ScanBoat(dev.robot, dev.scanner, cfg, plan, options.command_timeout);
     report.scan_s += Now() - t0;
+    // Up from the sweep's end (the cup just above a wall) to the camera home pose: the reference
+    // image of the boat as scanned, and where every pick starts from.
+    const hw::CommandResult r = Move(hw::CameraPoseCommand{cfg.robot.X_BaseTcp_camera_home});
+    if (!r.Ok()) return RobotFault("to the camera home pose", r);
+    home_camera = perception::CameraAt(cfg, r.state.X_BaseTcp);
+    reference = Grab();
     ++report.scans;
     cloud = std::move(scan.cloud);
     const EmptinessCheck empty = CheckEmpty(cloud, cfg.boat);
@@ -335,6 +341,18 @@ struct CellController::Impl {
     Hypothesis& h = queue[current];
     ++h.attempts;
     ++report.attempts;
+    {
+      const perception::Detection& d = h.detection;
+      char line[240];
+      std::snprintf(line, sizeof line,
+                    "pick %d: the %s pellet at X %.1f Y %.1f Z %.1f mm, grasp %s, tilt %.0f deg, "
+                    "approach %.0f mm",
+                    report.attempts, std::string(hw::ToString(d.posture)).c_str(),
+                    d.centre_Base.x() * 1e3, d.centre_Base.y() * 1e3, d.centre_Base.z() * 1e3,
+                    hw::FormatKuka(hw::ToKuka(grasp->X_BaseTcp_grasp)).c_str(), grasp->tilt_deg,
+                    grasp->approach_m * 1e3);
+      Log(line);
+    }
     const hw::CommandResult r = Move(hw::PickCommand{grasp->X_BaseTcp_grasp, grasp->approach_m});
     if (r.status == hw::CommandStatus::kRefused) {
       ++report.pick_refusals;
@@ -374,7 +392,9 @@ struct CellController::Impl {
     if (std::optional<event::Fault> f = CheckMouth()) {
       // The robot may have faulted because the vacuum dropped on the way.
       const hw::RobotState s = dev.robot.LatestState();
-      if (s.fault && !s.vacuum) return LostInTransit(f->why);
+      if (s.fault && !s.vacuum)
+        return LostInTransit("on the way to the tube's view at " +
+                             hw::FormatKuka(hw::ToKuka(s.X_BaseTcp)) + ": " + f->why);
       return *f;
     }
     std::string why;
@@ -386,7 +406,8 @@ struct CellController::Impl {
     }
     const hw::CommandResult r = Move(hw::DropCommand{drop->X_BaseTcp, drop->approach_m});
     if (r.status == hw::CommandStatus::kFault && !r.state.vacuum) {
-      return LostInTransit(r.detail);
+      return LostInTransit("in the drop at " + hw::FormatKuka(hw::ToKuka(r.state.X_BaseTcp)) +
+                           ": " + r.detail);
     }
     if (!r.Ok()) {
       ++report.robot_faults;

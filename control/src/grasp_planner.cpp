@@ -119,10 +119,10 @@ struct GraspPlanner::Impl {
     }
     const Eigen::Vector3d pellet(cfg.pellet.diameter_m / 2, cfg.pellet.diameter_m / 2,
                                  cfg.pellet.length_m / 2);
-    // The held pellet leaves the floor it lay on: it keeps a smaller clearance from the boat.
-    pellet_vs_fixed = MakeQuery(hw::ToolSolid::Kind::kCylinder, pellet,
-                                std::min(0.0005, options.wall_clearance_m), hw::Pose::Identity(),
-                                "the held pellet");
+    // The held pellet leaves the floor it lay on, and may graze a wall it lay against as it is
+    // lifted along it: against the fixed cell it is shrunk a little too.
+    pellet_vs_fixed = MakeQuery(hw::ToolSolid::Kind::kCylinder, pellet, -0.0003,
+                                hw::Pose::Identity(), "the held pellet");
     // Against the scene the held pellet is shrunk a little: it starts out touching the pellets
     // it lay on.
     pellet_vs_scene = MakeQuery(hw::ToolSolid::Kind::kCylinder, pellet, -0.0005,
@@ -172,6 +172,8 @@ struct GraspPlanner::Impl {
                 b.X_BaseBoat * hw::MakePose(centre), name, kFixedGroup, -1);
     };
     box({0, 0, -t / 2}, {L / 2 + t, W / 2 + t, t / 2}, "the boat's floor");
+    // What the boat stands on: nothing goes below its floor's level within 30 cm of it.
+    box({0, 0, -t - 0.02}, {L / 2 + 0.3, W / 2 + 0.3, 0.02}, "the boat's table");
     box({L / 2 + t / 2, 0, H / 2}, {t / 2, W / 2 + t, H / 2}, "the boat's +x wall");
     box({-L / 2 - t / 2, 0, H / 2}, {t / 2, W / 2 + t, H / 2}, "the boat's -x wall");
     box({0, W / 2 + t / 2, H / 2}, {L / 2 + t, t / 2, H / 2}, "the boat's +y wall");
@@ -299,13 +301,16 @@ struct GraspPlanner::Impl {
   // What a PTP from q_from to q_to (joint interpolation, as the robot moves) would touch of the
   // fixed cell, with the held pellet if any; sampled every 2 deg of the largest axis motion.
   std::optional<std::string> PtpCollides(const hw::Joints& q_from, const hw::Joints& q_to,
-                                         const hw::Pose* X_TcpPellet) {
+                                         const hw::Pose* X_TcpPellet,
+                                         const std::vector<char>* excluded = nullptr) {
     const double largest = (q_to - q_from).cwiseAbs().maxCoeff();
     const int n = std::max(4, static_cast<int>(std::ceil(largest / hw::DegToRad(2.0))));
     for (int k = 1; k <= n; ++k) {
       const hw::Joints q = q_from + (q_to - q_from) * (static_cast<double>(k) / n);
-      if (std::optional<std::string> hit = Collides(kin.Forward(q), X_TcpPellet, nullptr, false,
-                                                    false))
+      // Against the scene too when one is given (the moves over the boat).
+      if (std::optional<std::string> hit =
+              Collides(kin.Forward(q), X_TcpPellet, excluded, excluded != nullptr,
+                       excluded != nullptr))
         return hit;
     }
     return std::nullopt;
@@ -396,15 +401,32 @@ std::variant<GraspPlan, GraspRejection> GraspPlanner::PlanGrasp(const perception
              (away_y - away_x).normalized()};
   }
 
-  // The pellet in the TCP frame once held: the gripped surface at the tip.
+  // The pellet in the TCP frame once held: the gripped face drawn flat against the cup's lip (the
+  // bellows aligns it), where the cup touched it.
+  const double r = m.cfg.pellet.diameter_m / 2;
+  const double half = m.cfg.pellet.length_m / 2;
+  const Eigen::Vector3d axis = d.axis_Base.normalized();
+  const bool end_grip = std::abs(n.dot(axis)) > std::cos(hw::DegToRad(45.0));
   auto held_pose = [&](const hw::Pose& X_BaseTcp_surface) {
-    hw::Pose X_BasePellet = hw::MakePose(
-        d.centre_Base, Eigen::Quaterniond::FromTwoVectors(Eigen::Vector3d::UnitZ(), d.axis_Base)
-                           .toRotationMatrix());
-    return X_BaseTcp_surface.inverse() * X_BasePellet;
+    const Eigen::Matrix3d Rt = X_BaseTcp_surface.linear().transpose();
+    if (end_grip) {
+      const Eigen::Vector3d face_centre = d.centre_Base + half * (n.dot(axis) > 0 ? 1 : -1) * axis;
+      const Eigen::Vector3d v = Rt * (face_centre - d.grasp_Base);
+      return hw::MakePose(Eigen::Vector3d(v.x(), v.y(), half), Eigen::Matrix3d::Identity());
+    }
+    Eigen::Vector3d a = Rt * axis;
+    a.z() = 0;
+    a = a.norm() > 1e-9 ? a.normalized() : Eigen::Vector3d::UnitX();
+    const double along = (d.centre_Base - d.grasp_Base).dot(axis);
+    const Eigen::Matrix3d R =
+        Eigen::Quaterniond::FromTwoVectors(Eigen::Vector3d::UnitZ(), a).toRotationMatrix();
+    return hw::MakePose(along * a + Eigen::Vector3d(0, 0, r), R);
   };
 
-  const double approach = m.cfg.robot.speeds.approach_m;
+  // The approach (and the retreat) long enough that above the grasp the held pellet clears the
+  // boat's walls before the arm moves sideways.
+  const double wall_top_z = (m.cfg.boat.X_BaseBoat * Eigen::Vector3d(0, 0, m.cfg.boat.wall_height_m)).z();
+  const double clear_z = wall_top_z + m.cfg.pellet.length_m + 0.02;
   for (double tilt = 0.0; tilt <= o.max_tilt_deg + 1e-9; tilt += o.tilt_step_deg) {
     const std::size_t lean_count = tilt == 0.0 ? 1 : leans.size();
     for (std::size_t li = 0; li < lean_count; ++li) {
@@ -429,6 +451,9 @@ std::variant<GraspPlan, GraspRejection> GraspPlanner::PlanGrasp(const perception
         const hw::Pose X_surface = hw::MakePose(d.grasp_Base, R);
         hw::Pose X_grasp = X_surface;
         X_grasp.translation() += o.press_m * z;
+        const double rise = std::max(0.05, -z.z());  // the tool's axis points down
+        const double approach =
+            std::max(m.cfg.robot.speeds.approach_m, (clear_z - X_grasp.translation().z()) / rise);
         hw::Pose X_above = X_grasp;
         X_above.translation() -= approach * z;
         std::string why;
@@ -452,18 +477,15 @@ std::variant<GraspPlan, GraspRejection> GraspPlanner::PlanGrasp(const perception
           if (hit) *hit = (s < 0.001 ? "at the grasp: " : "on the descent: ") + *hit;
         }
         // The PTP from where the arm is to above the grasp.
-        for (int k2 = 1; k2 <= 8 && !hit; ++k2) {
-          const hw::Joints q = q_now + (*q_above - q_now) * (k2 / 8.0);
-          hit = m.Collides(m.kin.Forward(q), nullptr, &excluded, true, false);
-          if (hit) *hit = "on the way there: " + *hit;
-        }
+        if (!hit && (hit = m.PtpCollides(q_now, *q_above, nullptr, &excluded)))
+          *hit = "on the way there: " + *hit;
         // With the pellet, from above the grasp to the tube's view.
         if (!hit && m.tube_view) {
           std::string w;
           const std::optional<hw::Joints> q_view = m.Reach(*m.tube_view, *q_above, &w);
           if (!q_view) {
             hit = "the tube's view from there: " + w;
-          } else if ((hit = m.PtpCollides(*q_above, *q_view, &X_TcpPellet))) {
+          } else if ((hit = m.PtpCollides(*q_above, *q_view, &X_TcpPellet, &excluded))) {
             *hit = "on the way to the tube: " + *hit;
           }
         }
@@ -528,6 +550,17 @@ std::optional<DropPlan> GraspPlanner::PlanDrop(const GraspPlan& grasp,
         hw::Pose Xs = X;
         Xs.translation() += s * up;
         hit = m.Collides(Xs, &grasp.X_TcpPellet, nullptr, false, false);
+      }
+      // After the release, empty, back to the camera home pose.
+      if (!hit) {
+        std::string w2;
+        const std::optional<hw::Joints> q_home =
+            m.Reach(m.cfg.robot.X_BaseTcp_camera_home, *q_above, &w2);
+        if (!q_home) {
+          hit = "the camera home pose from above the tube: " + w2;
+        } else if ((hit = m.PtpCollides(*q_above, *q_home, nullptr))) {
+          *hit = "on the way back from the tube: " + *hit;
+        }
       }
       if (hit) {
         last = *hit;

@@ -277,10 +277,10 @@ std::string internal::BuildCellMjcf(const hw::CellConfig& config,
   // is at least 20 mm thick, growing outwards so the interior keeps its size: a pellet pressed
   // 1.5 mm into a 3 mm box would be pushed out through its far side.
   x << OpenBox("boat_", L, W, H, t, "0.62 0.64 0.66 1",
-               "contype=\"0\" conaffinity=\"0\" material=\"sheet_metal\" group=\"" +
-                   std::to_string(kFixedGroup) + "\"");
+               Category(kBoatSheetBit, kBoatSheetAffinity, kFixedGroup) +
+                   " material=\"sheet_metal\"");
   x << OpenBox("boat_collision_", L, W, H, std::max(t, 0.020), "0 0 0 0",
-               Category(kFixedBit, kFixedAffinity, kCollisionOnlyGroup));
+               Category(kBoatProxyBit, kBoatProxyAffinity, kCollisionOnlyGroup));
   x << Box("table", {0, 0, -t - 0.02}, {L / 2 + 0.15, W / 2 + 0.15, 0.02}, "0.35 0.3 0.25 1",
            FixedCategory());
   x << "    </body>\n";
@@ -301,11 +301,20 @@ std::string internal::BuildCellMjcf(const hw::CellConfig& config,
     x << "      <geom name=\"tube_stave_" << k << "\" type=\"box\" pos=\"" << Vec(centre)
       << "\" quat=\"" << Quat(R) << "\" size=\"" << Num(kTubeWall / 2) << " " << Num(half_width)
       << " " << Num(tube.length_m / 2) << "\" rgba=\"0.75 0.75 0.78 1\" " << FixedCategory()
-      << "/>\n";
+      // A polished bore: its own low friction wins over the pellet's (priority), so that a
+      // pellet with 0.5 mm clearance slides down instead of wedging.
+      << " priority=\"1\" friction=\"0.1 0.001 0.0001\"/>\n";
   }
   x << "      <body name=\"collector\" pos=\"0 0 "
     << Num(-tube.length_m - kCollectorGap - kCollectorDepth) << "\">\n";
-  x << OpenBox("collector_", kCollectorWidth, kCollectorWidth, kCollectorDepth, 0.003, "0.3 0.5 0.3 1", FixedCategory());
+  // Lined with a damping pad, thick enough that a pellet does not pass through its soft contact:
+  // falling the tube's length a pellet arrives at about 1.7 m/s, and on stiff contacts it would
+  // bounce out. The pad's contact (priority) is soft and damped.
+  x << OpenBox("collector_", kCollectorWidth, kCollectorWidth, kCollectorDepth, 0.003,
+               "0.3 0.5 0.3 1", FixedCategory());
+  x << Box("collector_pad", {0, 0, kCollectorPad / 2},
+           {kCollectorWidth / 2, kCollectorWidth / 2, kCollectorPad / 2}, "0.2 0.3 0.2 1",
+           FixedCategory() + " priority=\"1\" solref=\"0.02 1.5\" friction=\"1 0.01 0.001\"");
   x << "      </body>\n";
   x << "    </body>\n";
 

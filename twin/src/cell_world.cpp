@@ -67,7 +67,8 @@ std::string_view ToString(PelletLocation location) {
 }
 
 struct CellWorld::Impl {
-  double held_flush_z = 0.0;  // the held pellet's centre along the cup's axis, at the lip
+  double held_flush_z = 0.0;
+  Eigen::Vector3d held_face_P = Eigen::Vector3d::UnitZ();  // the gripped face's normal, pellet frame  // the held pellet's centre along the cup's axis, at the lip
   struct Pellet {
     int body = -1;
     int geom = -1;
@@ -104,6 +105,8 @@ struct CellWorld::Impl {
 
   bool suction_on = false;
   int held = -1;
+  int released = -1;  // the pellet just let go, until it is clear of the cup
+  double released_at = 0.0;
   std::vector<SuctionEvent> suction_events;
   std::vector<Collision> collisions;
   std::set<std::pair<int, int>> touching;  // robot geom, other geom: pairs in contact
@@ -224,7 +227,16 @@ void CellWorld::Impl::StepOnce(const hw::Joints& q_next) {
     mj_collision(model.get(), data.get());
     data->time += dt;
   } else {
+    const double before = data->time;
     mj_step(model.get(), data.get());
+    // MuJoCo resets the whole simulation when it finds it unstable (a huge or NaN
+    // acceleration): the pile would silently be back where it was dropped from.
+    if (data->time < before) {
+      throw Error("twin: the simulation became unstable at " + std::to_string(before) +
+                  " s and MuJoCo reset it (" +
+                  std::to_string(data->warning[mjWARN_BADQACC].number) +
+                  " bad accelerations); the world is no longer valid");
+    }
   }
   // What mj_step computed (contacts, constraint forces) belongs to the state before it
   // integrated: look at them now, then pin what does not move.
@@ -278,6 +290,19 @@ void CellWorld::Impl::RecordCollisions() {
 }
 
 void CellWorld::Impl::UpdateSuction() {
+  // A pellet just let go keeps clear of the cup until it has fallen away from it: the bellows
+  // extends as the vacuum goes, it does not kick the pellet sideways.
+  if (released >= 0) {
+    Pellet& r = pellets[static_cast<std::size_t>(released)];
+    const mjData* d = data.get();
+    const Eigen::Vector3d tip(d->xpos[3 * tcp_body], d->xpos[3 * tcp_body + 1],
+                              d->xpos[3 * tcp_body + 2]);
+    if ((Centre(r) - tip).norm() > PelletHalfDiagonal(config.pellet) + 0.003 ||
+        d->time > released_at + 0.5) {
+      if (!r.asleep) SetCategory(r, kAwakeBit, kAwakeAffinity);
+      released = -1;
+    }
+  }
   if (!suction_on) return;
   if (held < 0) {
     TrySeal();
@@ -305,6 +330,7 @@ void CellWorld::Impl::TrySeal() {
     const Eigen::Vector3d axis_P = X_BasePellet.linear().transpose() * cup_axis;
     std::string where;
     double seal_gap = 0.0;
+    Eigen::Vector3d face_P = Eigen::Vector3d::UnitZ();  // the gripped surface's outward normal
     for (const double end : {-1.0, 1.0}) {  // the flat ends, outward normals -z and +z
       const double gap = end * tip_P.z() - h;
       if (gap > s.max_gap_m || gap < -s.max_press_m) continue;
@@ -312,6 +338,7 @@ void CellWorld::Impl::TrySeal() {
       if (std::hypot(tip_P.x(), tip_P.y()) > r - r_cup) continue;
       where = "the end face";
       seal_gap = gap;
+      face_P = Eigen::Vector3d(0, 0, end);
     }
     if (where.empty()) {  // the curved side
       const double rho = std::hypot(tip_P.x(), tip_P.y());
@@ -322,6 +349,7 @@ void CellWorld::Impl::TrySeal() {
         if (axis_P.dot(inward) >= cos_max) {
           where = "the side";
           seal_gap = gap;
+          face_P = Eigen::Vector3d(tip_P.x() / rho, tip_P.y() / rho, 0.0);
         }
       }
     }
@@ -340,6 +368,7 @@ void CellWorld::Impl::TrySeal() {
     eq[9] = q.z();
     eq[10] = 1.0;  // torque scale
     held_flush_z = X_TcpPellet.translation().z() - seal_gap;
+    held_face_P = face_P;
     model->eq_active[p.weld] = 1;
     SetCategory(p, kHeldBit, kHeldAffinity);
     held = static_cast<int>(i);
@@ -389,7 +418,38 @@ void CellWorld::Impl::CheckHold() {
   std::string reason;
   // The cup pushing the pellet (against what it lies on, the bellows compressing) does not break
   // the seal, whatever moments the contacts under the pellet make of it.
-  if (pull < -0.05) return;
+  // Pushed harder than the bellows bears (the pellet squeezed against something the arm drives
+  // it into), the cup slips off instead: the driven arm would otherwise crush it without limit.
+  if (pull < -0.05 && -pull < 5 * hold) return;
+  // Hanging from the cup, the pellet turns until the gripped face lies flat on the lip (the cup
+  // axis along the face's inward normal), about the lip, at the bellows' pace.
+  if (pull >= -0.05) {
+    mjtNum* eq = model->eq_data + mjNEQDATA * p.weld;
+    Eigen::Quaterniond q(eq[6], eq[7], eq[8], eq[9]);
+    const Eigen::Vector3d n_T = q.toRotationMatrix() * held_face_P;
+    const Eigen::Vector3d want(0, 0, -1);
+    const double angle = std::acos(std::clamp(n_T.dot(want), -1.0, 1.0));
+    if (angle > 1e-5) {
+      const double step = std::min(angle, 1.0 * model->opt.timestep);  // 1 rad/s
+      Eigen::Vector3d about = n_T.cross(want);
+      if (about.norm() < 1e-9) about = n_T.unitOrthogonal();
+      const Eigen::AngleAxisd turn(step, about.normalized());
+      q = Eigen::Quaterniond(turn) * q;
+      q.normalize();
+      Eigen::Vector3d pos(eq[3], eq[4], eq[5]);
+      const Eigen::Vector3d turned = turn * pos;
+      held_flush_z += turned.z() - pos.z();
+      for (int j = 0; j < 3; ++j) eq[3 + j] = turned[j];
+      eq[6] = q.w();
+      eq[7] = q.x();
+      eq[8] = q.y();
+      eq[9] = q.z();
+    }
+  }
+  if (pull < -0.05) {
+    Release("pushed off: " + Newtons(-pull) + " against the cup");
+    return;
+  }
   if (pull > hold) {
     reason = "pulled off: " + Newtons(pull) + " over the " + Newtons(hold) + " the vacuum holds";
   } else if (shear > s.friction * (hold - std::max(0.0, pull))) {
@@ -406,7 +466,8 @@ void CellWorld::Impl::Release(const std::string& reason) {
   if (held < 0) return;
   Pellet& p = pellets[static_cast<std::size_t>(held)];
   model->eq_active[p.weld] = 0;
-  SetCategory(p, kAwakeBit, kAwakeAffinity);
+  released = held;  // in the held category (not touching the robot) until it is clear
+  released_at = data->time;
   suction_events.push_back({data->time, held, false, reason});
   held = -1;
 }
@@ -525,7 +586,9 @@ CellWorld::CellWorld(const hw::CellConfig& config, const std::vector<hw::Pose>& 
       w.is_robot_geom[static_cast<std::size_t>(g)] = true;
       w.robot_geoms.push_back(g);
     }
-    if (m->geom_contype[g] == kFixedBit) w.is_fixed_geom[static_cast<std::size_t>(g)] = true;
+    if (m->geom_contype[g] == kFixedBit || m->geom_contype[g] == kBoatSheetBit ||
+        m->geom_contype[g] == kBoatProxyBit)
+      w.is_fixed_geom[static_cast<std::size_t>(g)] = true;
   }
   w.arm_q = config.robot.home;
   w.PutArm(w.arm_q, hw::Joints::Zero());

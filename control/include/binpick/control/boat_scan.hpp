@@ -16,8 +16,8 @@
 
 namespace binpick::control {
 
-/// The sweep of the boat: parallel lanes along its x, each a linear move of the scanner at the
-/// configured scan speed, the boat floor `standoff_m` from the scanner, the laser line across the
+/// The sweep of the boat: parallel lanes along its x, serpentine (every other one sweeps back
+/// from where the last ended), each a linear move of the scanner at the configured scan speed, the boat floor `standoff_m` from the scanner, the laser line across the
 /// boat; lanes close enough that their lines overlap `top_m` above the floor. Throws
 /// binpick::Error when the standoff or the top lie outside the scanner's range, or the boat is
 /// turned away from the base's x (the scan command sweeps along it).

@@ -118,6 +118,10 @@ struct ClearReport {
   double scan_s = 0.0;
   double perception_s = 0.0;  // wall time of perception (detect), s
   double motion_s = 0.0;      // robot commands other than the sweeps
+  // ... of which: to the camera's poses (boat and tube), picks, drops, home.
+  double camera_moves_s = 0.0;
+  double pick_moves_s = 0.0;
+  double drop_moves_s = 0.0;
   double camera_s = 0.0;
   double total_s = 0.0;
   double tube_offset_m = 0.0;  // of the located mouth from the nominal, horizontal

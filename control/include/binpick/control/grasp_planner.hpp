@@ -20,7 +20,7 @@
 namespace binpick::control {
 
 struct GraspOptions {
-  double press_m = 0.0005;     // the cup's tip goes this far into the surface
+  double press_m = 0.0;        // the cup's tip goes this far into the surface
   double max_tilt_deg = 15.0;  // from the surface's normal, away from what is in the way
   double tilt_step_deg = 5.0;
   int yaw_steps = 8;                 // turns of the tool about its axis tried (the cup is round)
