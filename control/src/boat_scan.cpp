@@ -51,6 +51,30 @@ std::vector<hw::ScanCommand> PlanBoatScan(const hw::CellConfig& cfg, const hw::S
     lane.speed_mps = cfg.robot.speeds.scan_speed_mps;
     plan.push_back(lane);
   }
+  // The triangulation shadow: the receiver sits beside the laser, on the sensor's +y side
+  // (scanCONTROL), and sees the floor next to the wall on that side only from beyond the wall's
+  // shadow, about the wall's height times tan(the triangulation angle) wide. That strip is swept
+  // again with the tool turned half a turn about the vertical, the receiver then on the far side.
+  const Eigen::Vector3d receiver_Base = R_BaseTcp * X_TcpScanner.linear().col(1);
+  const double toward = receiver_Base.dot(boat_x) > 0 ? 1.0 : -1.0;  // the shadowed end, boat x
+  const double strip = 0.5 * boat.wall_height_m + 0.01;
+  const Eigen::Matrix3d R_turned =
+      Eigen::AngleAxisd(hw::kPi, Eigen::Vector3d::UnitZ()).toRotationMatrix() * R_BaseTcp;
+  for (int i = 0; i < lanes; ++i) {
+    const double y = (i - 0.5 * (lanes - 1)) * spacing;
+    const double wall_x = toward * (0.5 * boat.interior_length_m + margin);
+    const double inner_x = toward * (0.5 * boat.interior_length_m - strip);
+    // Alternately from the wall inwards and back, from where the last one ended.
+    const double from = i % 2 == 0 ? wall_x : inner_x;
+    const double to = i % 2 == 0 ? inner_x : wall_x;
+    const Eigen::Vector3d p_BaseScanner = boat.X_BaseBoat * Eigen::Vector3d(from, y, standoff_m);
+    const hw::Pose X_BaseScanner = hw::MakePose(p_BaseScanner, R_turned * X_TcpScanner.linear());
+    hw::ScanCommand lane;
+    lane.X_BaseTcp_start = X_BaseScanner * X_TcpScanner.inverse();
+    lane.length_m = (boat.X_BaseBoat.linear() * Eigen::Vector3d(to - from, 0, 0)).x();
+    lane.speed_mps = cfg.robot.speeds.scan_speed_mps;
+    plan.push_back(lane);
+  }
   return plan;
 }
 

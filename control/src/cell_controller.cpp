@@ -205,6 +205,7 @@ struct CellController::Impl {
                           "; check the tube and tube.X_BaseTube"};
     }
     mouth = m.centre_Base;
+    planner.SetTubeMouth(mouth);
     tube_reference = std::move(image);
     tube_reference_edges = m.edge_points;
     report.tube_mouth_Base = mouth;

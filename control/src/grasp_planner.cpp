@@ -78,6 +78,7 @@ struct GraspPlanner::Impl {
   std::vector<Eigen::Vector3d> cell_tops_Base;  // the top centre of each column
   std::vector<char> removed;                    // columns of pellets picked since the scan
   std::optional<hw::Pose> tube_view;            // where the tool goes after a pick
+  btCollisionObject* tube_object = nullptr;
 
   // The tool's solids as query objects: against the fixed cell and against the scene (the cup
   // with its own, smaller clearance), and the held pellet.
@@ -184,6 +185,7 @@ struct GraspPlanner::Impl {
     AddObject(fixed, std::make_unique<btCylinderShapeZ>(btVector3(r, r, tube.length_m / 2)),
               tube.X_BaseTube * hw::MakePose(Eigen::Vector3d(0, 0, -tube.length_m / 2)), "the tube",
               kFixedGroup, -1);
+    tube_object = fixed.back().object.get();
   }
 
   void SetScene(const perception::Cloud& cloud) {
@@ -299,12 +301,13 @@ struct GraspPlanner::Impl {
   }
 
   // What a PTP from q_from to q_to (joint interpolation, as the robot moves) would touch of the
-  // fixed cell, with the held pellet if any; sampled every 2 deg of the largest axis motion.
+  // fixed cell, with the held pellet if any; sampled so that no point of the tool, within a metre
+  // of the base's axes, moves more than 4 mm between samples (a thin tube is not skipped).
   std::optional<std::string> PtpCollides(const hw::Joints& q_from, const hw::Joints& q_to,
                                          const hw::Pose* X_TcpPellet,
                                          const std::vector<char>* excluded = nullptr) {
     const double largest = (q_to - q_from).cwiseAbs().maxCoeff();
-    const int n = std::max(4, static_cast<int>(std::ceil(largest / hw::DegToRad(2.0))));
+    const int n = std::max(4, static_cast<int>(std::ceil(largest * 1.0 / 0.004)));
     for (int k = 1; k <= n; ++k) {
       const hw::Joints q = q_from + (q_to - q_from) * (static_cast<double>(k) / n);
       // Against the scene too when one is given (the moves over the boat).
@@ -360,6 +363,14 @@ GraspPlanner::~GraspPlanner() = default;
 
 void GraspPlanner::SetScene(const perception::Cloud& cloud) { impl_->SetScene(cloud); }
 
+void GraspPlanner::SetTubeMouth(const Eigen::Vector3d& mouth_Base) {
+  hw::Pose X = impl_->cfg.tube.X_BaseTube;
+  X.translation() = mouth_Base;
+  impl_->tube_object->setWorldTransform(
+      ToBullet(X * hw::MakePose(Eigen::Vector3d(0, 0, -impl_->cfg.tube.length_m / 2))));
+  impl_->world.updateSingleAabb(impl_->tube_object);
+}
+
 void GraspPlanner::SetTubeView(const hw::Pose& X_BaseTcp) { impl_->tube_view = X_BaseTcp; }
 
 void GraspPlanner::RemoveFromScene(const perception::Detection& detection) {
@@ -407,17 +418,30 @@ std::variant<GraspPlan, GraspRejection> GraspPlanner::PlanGrasp(const perception
   const double half = m.cfg.pellet.length_m / 2;
   const Eigen::Vector3d axis = d.axis_Base.normalized();
   const bool end_grip = std::abs(n.dot(axis)) > std::cos(hw::DegToRad(45.0));
+  // Near a wall the cup moves off the end face's centre, away from the wall, as far as it stays
+  // whole on the face (with half a millimetre to spare).
+  Eigen::Vector3d grasp_point = d.grasp_Base;
+  if (end_grip) {
+    const double r_cup = m.cfg.gripper.cup_diameter_m / 2;
+    const double slack = std::max(0.0, r - r_cup - 0.0005);
+    const double near = r_cup + o.wall_clearance_m + slack;
+    Eigen::Vector3d away = Eigen::Vector3d::Zero();
+    if (to_x < near) away += away_x;
+    if (to_y < near) away += away_y;
+    away -= away.dot(n) * n;  // in the face
+    if (away.norm() > 1e-6) grasp_point += slack * away.normalized();
+  }
   auto held_pose = [&](const hw::Pose& X_BaseTcp_surface) {
     const Eigen::Matrix3d Rt = X_BaseTcp_surface.linear().transpose();
     if (end_grip) {
       const Eigen::Vector3d face_centre = d.centre_Base + half * (n.dot(axis) > 0 ? 1 : -1) * axis;
-      const Eigen::Vector3d v = Rt * (face_centre - d.grasp_Base);
+      const Eigen::Vector3d v = Rt * (face_centre - grasp_point);
       return hw::MakePose(Eigen::Vector3d(v.x(), v.y(), half), Eigen::Matrix3d::Identity());
     }
     Eigen::Vector3d a = Rt * axis;
     a.z() = 0;
     a = a.norm() > 1e-9 ? a.normalized() : Eigen::Vector3d::UnitX();
-    const double along = (d.centre_Base - d.grasp_Base).dot(axis);
+    const double along = (d.centre_Base - grasp_point).dot(axis);
     const Eigen::Matrix3d R =
         Eigen::Quaterniond::FromTwoVectors(Eigen::Vector3d::UnitZ(), a).toRotationMatrix();
     return hw::MakePose(along * a + Eigen::Vector3d(0, 0, r), R);
@@ -448,7 +472,7 @@ std::variant<GraspPlan, GraspRejection> GraspPlanner::PlanGrasp(const perception
         const double yaw = 360.0 / o.yaw_steps * j;
         const Eigen::Matrix3d R = Eigen::AngleAxisd(hw::DegToRad(yaw), z).toRotationMatrix() * R0;
         ++rejection.poses_checked;
-        const hw::Pose X_surface = hw::MakePose(d.grasp_Base, R);
+        const hw::Pose X_surface = hw::MakePose(grasp_point, R);
         hw::Pose X_grasp = X_surface;
         X_grasp.translation() += o.press_m * z;
         const double rise = std::max(0.05, -z.z());  // the tool's axis points down

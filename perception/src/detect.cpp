@@ -612,7 +612,7 @@ bool EndIsFree(const HeightMap& m, const Region& r, const Eigen::Vector3d& c,
   return total > 0 && free >= (total * 7) / 10;
 }
 
-std::optional<Detection> FitSide(const HeightMap& m, const Region& r,
+std::vector<Detection> FitSide(const HeightMap& m, const Region& r,
                                  const hw::PelletConfig& pellet,
                                  const Eigen::Vector3d& axis_guess) {
   const double radius = pellet.diameter_m / 2;
@@ -668,7 +668,33 @@ std::optional<Detection> FitSide(const HeightMap& m, const Region& r,
     ang_max = std::max(ang_max, ang);
   }
   const double seen_length = t_max - t_min;
-  if (seen_length > pellet.length_m + 2e-3 || rms > 0.5e-3) return std::nullopt;
+  if (rms > 0.5e-3) return {};
+  // Pellets lying end to end on one axis make one side region: as many as its length holds.
+  const int count =
+      seen_length > pellet.length_m + 2e-3
+          ? static_cast<int>(std::lround(seen_length / pellet.length_m))
+          : 1;
+  if (count > 3 || (count > 1 && std::abs(seen_length - count * pellet.length_m) > 2e-3)) return {};
+  if (count > 1) {
+    std::vector<Detection> row;
+    Eigen::Vector3d up = Eigen::Vector3d::UnitZ() - a.z() * a;
+    up = up.norm() > 1e-6 ? up.normalized() : e1;
+    const double each = seen_length / count;
+    for (int k = 0; k < count; ++k) {
+      Detection d;
+      d.axis_Base = a;
+      d.centre_Base = c + (t_min + (k + 0.5) * each) * a;
+      d.grasp_Base = d.centre_Base + radius * up;
+      d.approach_Base = up;
+      d.seen = SurfaceKind::kSide;
+      d.fit_rms_m = rms;
+      d.coverage = std::clamp(each / pellet.length_m, 0.0, 1.0);
+      d.cells = static_cast<int>(n) / count;
+      d.top_m = r.top;
+      row.push_back(d);
+    }
+    return row;
+  }
   Detection d;
   d.axis_Base = a;
   // Along the axis: from an end that is seen to end there, when only one is; else the middle.
@@ -687,7 +713,7 @@ std::optional<Detection> FitSide(const HeightMap& m, const Region& r,
   d.coverage = std::clamp(seen_length / pellet.length_m, 0.0, 1.0);
   d.cells = static_cast<int>(n);
   d.top_m = r.top;
-  return d;
+  return {d};
 }
 
 }  // namespace
@@ -730,8 +756,9 @@ DetectResult Detect(const Cloud& cloud, const hw::BoatConfig& boat, const hw::Pe
     const Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> eig(S);
     if (planar[k] || eig.eigenvalues()(2) > 0.985) {
       for (const Detection& d : FitEnds(r, pellet, o.cell_m)) candidates.push_back({d});
-    } else if (std::optional<Detection> d = FitSide(m, r, pellet, eig.eigenvectors().col(0))) {
-      candidates.push_back({*d});
+    } else {
+      for (const Detection& d : FitSide(m, r, pellet, eig.eigenvectors().col(0)))
+        candidates.push_back({d});
     }
   }
 

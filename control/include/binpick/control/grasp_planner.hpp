@@ -71,6 +71,8 @@ class GraspPlanner {
 
   /// The scanned scene the tool must keep clear of (replaces the last one).
   void SetScene(const perception::Cloud& cloud);
+  /// Where the tube's mouth was found (until then the tube stands at its nominal place).
+  void SetTubeMouth(const Eigen::Vector3d& mouth_Base);
   /// Where the tool goes with a pellet after a pick (the camera's view of the tube): grasps whose
   /// way there collides are refused.
   void SetTubeView(const hw::Pose& X_BaseTcp);
