@@ -423,7 +423,12 @@ void CellWorld::Impl::CheckHold() {
   if (pull < -0.05 && -pull < 5 * hold) return;
   // Hanging from the cup, the pellet turns until the gripped face lies flat on the lip (the cup
   // axis along the face's inward normal), about the lip, at the bellows' pace.
-  if (pull >= -0.05) {
+  bool held_touches = false;  // the held pellet against anything: not turned then
+  for (int i = 0; i < d->ncon && !held_touches; ++i) {
+    const mjContact& c = d->contact[i];
+    held_touches = c.dist < 0 && (c.geom1 == p.geom || c.geom2 == p.geom);
+  }
+  if (pull >= -0.05 && !held_touches) {
     mjtNum* eq = model->eq_data + mjNEQDATA * p.weld;
     Eigen::Quaterniond q(eq[6], eq[7], eq[8], eq[9]);
     const Eigen::Vector3d n_T = q.toRotationMatrix() * held_face_P;
@@ -500,6 +505,20 @@ void CellWorld::Impl::UpdateSleep(bool check_rest) {
         moving_reach.push_back(reach + 2.0 * speed * check_every * model->opt.timestep);
       }
       p.calm_checks = calm ? p.calm_checks + 1 : 0;
+    }
+  }
+  // What has fallen out of the tube's lower end into the collector is caught there: it leaves the
+  // simulation at once (a falling pellet would otherwise bounce off the pile below it).
+  const Eigen::Vector3d tube_end =
+      config.tube.X_BaseTube * Eigen::Vector3d(0, 0, -config.tube.length_m - kCollectorGap - 0.015);
+  for (Pellet& p : pellets) {
+    if (p.retired || static_cast<int>(&p - pellets.data()) == held) continue;
+    const Eigen::Vector3d c = Centre(p);
+    if (c.z() < tube_end.z() && std::abs(c.x() - tube_end.x()) < kCollectorWidth / 2 &&
+        std::abs(c.y() - tube_end.y()) < kCollectorWidth / 2) {
+      if (!p.asleep) Sleep(p);
+      p.retired = true;
+      SetCategory(p, 0, 0);
     }
   }
   const double robot_reach = 0.5 * config.pellet.diameter_m + physics.wake_distance_m;
