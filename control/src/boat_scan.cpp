@@ -42,8 +42,7 @@ std::vector<hw::ScanCommand> PlanBoatScan(const hw::CellConfig& cfg, const hw::S
     const double y = (i - 0.5 * (lanes - 1)) * spacing;
     // Serpentine: every other lane sweeps back, from where the one before ended.
     const double from = (i % 2 == 0 ? start_x : -start_x) * (0.5 * boat.interior_length_m + margin);
-    const Eigen::Vector3d p_BaseScanner =
-        boat.X_BaseBoat * Eigen::Vector3d(from, y, standoff_m);
+    const Eigen::Vector3d p_BaseScanner = boat.X_BaseBoat * Eigen::Vector3d(from, y, standoff_m);
     const hw::Pose X_BaseScanner = hw::MakePose(p_BaseScanner, R_BaseTcp * X_TcpScanner.linear());
     hw::ScanCommand lane;
     lane.X_BaseTcp_start = X_BaseScanner * X_TcpScanner.inverse();

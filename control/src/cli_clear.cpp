@@ -101,7 +101,8 @@ int Clear(CliContext& ctx, const ClearArgs& a) {
     if (std::getenv("BINPICK_DEBUG_PELLET")) {
       const int id = std::atoi(std::getenv("BINPICK_DEBUG_PELLET"));
       const Eigen::Vector3d c = cell->world.PelletPose(id).translation() * 1e3;
-      ctx.err << "DEBUG pellet " << id << " " << c.transpose() << " " << ToString(cell->world.Location(id)) << "\n";
+      ctx.err << "DEBUG pellet " << id << " " << c.transpose() << " "
+              << ToString(cell->world.Location(id)) << "\n";
     }
   };
   observer.first_scan = [&](const perception::Cloud& cloud, const perception::DetectResult& d,

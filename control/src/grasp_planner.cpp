@@ -97,8 +97,10 @@ struct GraspPlanner::Impl {
       : cfg(c), options(o), kin(c.calibration.X_FlangeTcp), solids(hw::ToolSolids(c)) {
     AddFixed();
     for (const hw::ToolSolid& s : solids) {
-      tool_vs_fixed.push_back(
-          MakeQuery(s.kind, s.half_extents_m, options.wall_clearance_m, s.X_FlangeSolid, s.name));
+      // The cup, at the bottom of the boat beside a wall, keeps half the clearance.
+      const double wall =
+          s.name == "tool_cup" ? 0.5 * options.wall_clearance_m : options.wall_clearance_m;
+      tool_vs_fixed.push_back(MakeQuery(s.kind, s.half_extents_m, wall, s.X_FlangeSolid, s.name));
       const double inflate =
           s.name == "tool_cup" ? options.cup_clearance_m : options.scene_clearance_m;
       tool_vs_scene.push_back(
@@ -311,9 +313,8 @@ struct GraspPlanner::Impl {
     for (int k = 1; k <= n; ++k) {
       const hw::Joints q = q_from + (q_to - q_from) * (static_cast<double>(k) / n);
       // Against the scene too when one is given (the moves over the boat).
-      if (std::optional<std::string> hit =
-              Collides(kin.Forward(q), X_TcpPellet, excluded, excluded != nullptr,
-                       excluded != nullptr))
+      if (std::optional<std::string> hit = Collides(kin.Forward(q), X_TcpPellet, excluded,
+                                                    excluded != nullptr, excluded != nullptr))
         return hit;
     }
     return std::nullopt;
@@ -431,17 +432,19 @@ std::variant<GraspPlan, GraspRejection> GraspPlanner::PlanGrasp(const perception
     away -= away.dot(n) * n;  // in the face
     if (away.norm() > 1e-6) grasp_point += slack * away.normalized();
   }
-  auto held_pose = [&](const hw::Pose& X_BaseTcp_surface) {
+  auto held_pose = [&](const hw::Pose& X_BaseTcp_surface, const Eigen::Vector3d& point,
+                       const Eigen::Vector3d& normal) {
     const Eigen::Matrix3d Rt = X_BaseTcp_surface.linear().transpose();
-    if (end_grip) {
-      const Eigen::Vector3d face_centre = d.centre_Base + half * (n.dot(axis) > 0 ? 1 : -1) * axis;
-      const Eigen::Vector3d v = Rt * (face_centre - grasp_point);
+    if (std::abs(normal.dot(axis)) > std::cos(hw::DegToRad(45.0))) {  // an end face
+      const Eigen::Vector3d face_centre =
+          d.centre_Base + half * (normal.dot(axis) > 0 ? 1 : -1) * axis;
+      const Eigen::Vector3d v = Rt * (face_centre - point);
       return hw::MakePose(Eigen::Vector3d(v.x(), v.y(), half), Eigen::Matrix3d::Identity());
     }
     Eigen::Vector3d a = Rt * axis;
     a.z() = 0;
     a = a.norm() > 1e-9 ? a.normalized() : Eigen::Vector3d::UnitX();
-    const double along = (d.centre_Base - grasp_point).dot(axis);
+    const double along = (d.centre_Base - point).dot(axis);
     const Eigen::Matrix3d R =
         Eigen::Quaterniond::FromTwoVectors(Eigen::Vector3d::UnitZ(), a).toRotationMatrix();
     return hw::MakePose(along * a + Eigen::Vector3d(0, 0, r), R);
@@ -449,87 +452,115 @@ std::variant<GraspPlan, GraspRejection> GraspPlanner::PlanGrasp(const perception
 
   // The approach (and the retreat) long enough that above the grasp the held pellet clears the
   // boat's walls before the arm moves sideways.
-  const double wall_top_z = (m.cfg.boat.X_BaseBoat * Eigen::Vector3d(0, 0, m.cfg.boat.wall_height_m)).z();
+  const double wall_top_z =
+      (m.cfg.boat.X_BaseBoat * Eigen::Vector3d(0, 0, m.cfg.boat.wall_height_m)).z();
   const double clear_z = wall_top_z + m.cfg.pellet.length_m + 0.02;
-  for (double tilt = 0.0; tilt <= o.max_tilt_deg + 1e-9; tilt += o.tilt_step_deg) {
-    const std::size_t lean_count = tilt == 0.0 ? 1 : leans.size();
-    for (std::size_t li = 0; li < lean_count; ++li) {
-      // The tool's axis (out of the cup, into the surface), leaning its rod towards `lean`.
-      Eigen::Vector3d rod = n;  // from the tip up the rod
-      if (tilt > 0) {
-        Eigen::Vector3d lean = leans[li] - leans[li].dot(n) * n;
-        if (lean.norm() < 1e-6) continue;
-        lean.normalize();
-        const double t = hw::DegToRad(tilt);
-        rod = (std::cos(t) * n + std::sin(t) * lean).normalized();
+  // Where on the pellet: as detected, then (a side) further round the cylinder, square-on there
+  // too, away from what is in the way.
+  std::vector<std::pair<Eigen::Vector3d, Eigen::Vector3d>> surfaces{{grasp_point, n}};
+  // A slanted pellet also by the surface it was not detected by: its upper end, or the side
+  // facing up (its end may face a wall it leans on).
+  if (d.posture == perception::PelletPosture::kSlanted) {
+    const Eigen::Vector3d a_up = axis.z() >= 0 ? axis : -axis;
+    if (end_grip) {
+      Eigen::Vector3d side_up = Eigen::Vector3d::UnitZ() - a_up.z() * a_up;
+      if (side_up.norm() > 1e-6) {
+        side_up.normalize();
+        surfaces.emplace_back(d.centre_Base + r * side_up, side_up);
       }
-      const Eigen::Vector3d z = -rod;
-      const Eigen::Matrix3d R0 =
-          Eigen::Quaterniond::FromTwoVectors(R_home.col(2), z).toRotationMatrix() * R_home;
-      for (int k = 0; k < o.yaw_steps; ++k) {
-        // Yaws in the order 0, +1, -1, +2, ... steps: nearest the camera home's first.
-        const int j = (k + 1) / 2 * (k % 2 == 1 ? 1 : -1);
-        const double yaw = 360.0 / o.yaw_steps * j;
-        const Eigen::Matrix3d R = Eigen::AngleAxisd(hw::DegToRad(yaw), z).toRotationMatrix() * R0;
-        ++rejection.poses_checked;
-        const hw::Pose X_surface = hw::MakePose(grasp_point, R);
-        hw::Pose X_grasp = X_surface;
-        X_grasp.translation() += o.press_m * z;
-        const double rise = std::max(0.05, -z.z());  // the tool's axis points down
-        const double approach =
-            std::max(m.cfg.robot.speeds.approach_m, (clear_z - X_grasp.translation().z()) / rise);
-        hw::Pose X_above = X_grasp;
-        X_above.translation() -= approach * z;
-        std::string why;
-        const std::optional<hw::Joints> q_above = m.Reach(X_above, q_now, &why);
-        if (!q_above) {
-          rejection.why = "above the grasp: " + why;
-          continue;
-        }
-        const std::optional<hw::Joints> q_grasp = m.ReachLine(X_above, X_grasp, *q_above, &why);
-        if (!q_grasp) {
-          rejection.why = "descent: " + why;
-          continue;
-        }
-        const hw::Pose X_TcpPellet = held_pose(X_surface);
-        std::optional<std::string> hit;
-        // The descent and the retreat (the pellet on the cup from 2 mm up).
-        for (double s = 0.0; s <= approach + 1e-9 && !hit; s += o.path_step_m) {
-          hw::Pose X = X_grasp;
-          X.translation() -= s * z;
-          hit = m.Collides(X, s >= 0.002 ? &X_TcpPellet : nullptr, &excluded, true, true);
-          if (hit) *hit = (s < 0.001 ? "at the grasp: " : "on the descent: ") + *hit;
-        }
-        // The PTP from where the arm is to above the grasp.
-        if (!hit && (hit = m.PtpCollides(q_now, *q_above, nullptr, &excluded)))
-          *hit = "on the way there: " + *hit;
-        // With the pellet, from above the grasp to the tube's view.
-        if (!hit && m.tube_view) {
-          std::string w;
-          const std::optional<hw::Joints> q_view = m.Reach(*m.tube_view, *q_above, &w);
-          if (!q_view) {
-            hit = "the tube's view from there: " + w;
-          } else if ((hit = m.PtpCollides(*q_above, *q_view, &X_TcpPellet, &excluded))) {
-            *hit = "on the way to the tube: " + *hit;
-          }
-        }
-        if (hit) {
-          rejection.why = *hit;
-          continue;
-        }
-        GraspPlan plan;
-        plan.detection = d;
-        plan.X_BaseTcp_grasp = X_grasp;
-        plan.approach_m = approach;
-        plan.tilt_deg = tilt;
-        plan.yaw_deg = yaw;
-        plan.q_grasp = *q_grasp;
-        plan.X_TcpPellet = X_TcpPellet;
-        plan.poses_checked = rejection.poses_checked;
-        return plan;
-      }
+    } else {
+      surfaces.emplace_back(d.centre_Base + half * a_up, a_up);
     }
   }
+  if (!end_grip) {
+    for (const double turn_deg : {15.0, -15.0, 30.0, -30.0}) {
+      const Eigen::AngleAxisd turn(hw::DegToRad(turn_deg), axis);
+      const Eigen::Vector3d on_axis =
+          d.centre_Base + (grasp_point - d.centre_Base).dot(axis) * axis;
+      const Eigen::Vector3d n2 = turn * n;
+      surfaces.emplace_back(on_axis + r * n2, n2);
+    }
+  }
+  for (const auto& [surface_point, surface_normal] : surfaces)
+    for (double tilt = 0.0; tilt <= o.max_tilt_deg + 1e-9; tilt += o.tilt_step_deg) {
+      const std::size_t lean_count = tilt == 0.0 ? 1 : leans.size();
+      for (std::size_t li = 0; li < lean_count; ++li) {
+        // The tool's axis (out of the cup, into the surface), leaning its rod towards `lean`.
+        Eigen::Vector3d rod = surface_normal;  // from the tip up the rod
+        if (tilt > 0) {
+          Eigen::Vector3d lean = leans[li] - leans[li].dot(surface_normal) * surface_normal;
+          if (lean.norm() < 1e-6) continue;
+          lean.normalize();
+          const double t = hw::DegToRad(tilt);
+          rod = (std::cos(t) * surface_normal + std::sin(t) * lean).normalized();
+        }
+        const Eigen::Vector3d z = -rod;
+        const Eigen::Matrix3d R0 =
+            Eigen::Quaterniond::FromTwoVectors(R_home.col(2), z).toRotationMatrix() * R_home;
+        for (int k = 0; k < o.yaw_steps; ++k) {
+          // Yaws in the order 0, +1, -1, +2, ... steps: nearest the camera home's first.
+          const int j = (k + 1) / 2 * (k % 2 == 1 ? 1 : -1);
+          const double yaw = 360.0 / o.yaw_steps * j;
+          const Eigen::Matrix3d R = Eigen::AngleAxisd(hw::DegToRad(yaw), z).toRotationMatrix() * R0;
+          ++rejection.poses_checked;
+          const hw::Pose X_surface = hw::MakePose(surface_point, R);
+          hw::Pose X_grasp = X_surface;
+          X_grasp.translation() += o.press_m * z;
+          const double rise = std::max(0.05, -z.z());  // the tool's axis points down
+          const double approach =
+              std::max(m.cfg.robot.speeds.approach_m, (clear_z - X_grasp.translation().z()) / rise);
+          hw::Pose X_above = X_grasp;
+          X_above.translation() -= approach * z;
+          std::string why;
+          const std::optional<hw::Joints> q_above = m.Reach(X_above, q_now, &why);
+          if (!q_above) {
+            rejection.why = "above the grasp: " + why;
+            continue;
+          }
+          const std::optional<hw::Joints> q_grasp = m.ReachLine(X_above, X_grasp, *q_above, &why);
+          if (!q_grasp) {
+            rejection.why = "descent: " + why;
+            continue;
+          }
+          const hw::Pose X_TcpPellet = held_pose(X_surface, surface_point, surface_normal);
+          std::optional<std::string> hit;
+          // The descent and the retreat (the pellet on the cup from 2 mm up).
+          for (double s = 0.0; s <= approach + 1e-9 && !hit; s += o.path_step_m) {
+            hw::Pose X = X_grasp;
+            X.translation() -= s * z;
+            hit = m.Collides(X, s >= 0.002 ? &X_TcpPellet : nullptr, &excluded, true, true);
+            if (hit) *hit = (s < 0.001 ? "at the grasp: " : "on the descent: ") + *hit;
+          }
+          // The PTP from where the arm is to above the grasp.
+          if (!hit && (hit = m.PtpCollides(q_now, *q_above, nullptr, &excluded)))
+            *hit = "on the way there: " + *hit;
+          // With the pellet, from above the grasp to the tube's view.
+          if (!hit && m.tube_view) {
+            std::string w;
+            const std::optional<hw::Joints> q_view = m.Reach(*m.tube_view, *q_above, &w);
+            if (!q_view) {
+              hit = "the tube's view from there: " + w;
+            } else if ((hit = m.PtpCollides(*q_above, *q_view, &X_TcpPellet, &excluded))) {
+              *hit = "on the way to the tube: " + *hit;
+            }
+          }
+          if (hit) {
+            rejection.why = *hit;
+            continue;
+          }
+          GraspPlan plan;
+          plan.detection = d;
+          plan.X_BaseTcp_grasp = X_grasp;
+          plan.approach_m = approach;
+          plan.tilt_deg = tilt;
+          plan.yaw_deg = yaw;
+          plan.q_grasp = *q_grasp;
+          plan.X_TcpPellet = X_TcpPellet;
+          plan.poses_checked = rejection.poses_checked;
+          return plan;
+        }
+      }
+    }
   if (rejection.why.empty()) rejection.why = "no tool pose to try";
   return rejection;
 }

@@ -612,9 +612,8 @@ bool EndIsFree(const HeightMap& m, const Region& r, const Eigen::Vector3d& c,
   return total > 0 && free >= (total * 7) / 10;
 }
 
-std::vector<Detection> FitSide(const HeightMap& m, const Region& r,
-                                 const hw::PelletConfig& pellet,
-                                 const Eigen::Vector3d& axis_guess) {
+std::vector<Detection> FitSide(const HeightMap& m, const Region& r, const hw::PelletConfig& pellet,
+                               const Eigen::Vector3d& axis_guess) {
   const double radius = pellet.diameter_m / 2;
   const std::size_t n = r.points.size();
   Eigen::Vector3d a = axis_guess.normalized();
@@ -670,10 +669,9 @@ std::vector<Detection> FitSide(const HeightMap& m, const Region& r,
   const double seen_length = t_max - t_min;
   if (rms > 0.5e-3) return {};
   // Pellets lying end to end on one axis make one side region: as many as its length holds.
-  const int count =
-      seen_length > pellet.length_m + 2e-3
-          ? static_cast<int>(std::lround(seen_length / pellet.length_m))
-          : 1;
+  const int count = seen_length > pellet.length_m + 2e-3
+                        ? static_cast<int>(std::lround(seen_length / pellet.length_m))
+                        : 1;
   if (count > 3 || (count > 1 && std::abs(seen_length - count * pellet.length_m) > 2e-3)) return {};
   if (count > 1) {
     std::vector<Detection> row;

@@ -44,9 +44,10 @@ inline constexpr int kHeldBit = 16;
 // The boat's walls twice: thick proxies for the pellets (a pellet pressed into a 3 mm box would
 // be pushed out through its far side), and the true sheet for the robot, whose collisions must be
 // those of the real cell.
-inline constexpr int kBoatProxyBit = 32;   // touches the pellets only
-inline constexpr int kBoatSheetBit = 64;   // touches the robot only
-inline constexpr int kBoatProxyAffinity = kAwakeBit | kHeldBit;  // as kFixedAffinity, less the robot
+inline constexpr int kBoatProxyBit = 32;  // touches the pellets only
+inline constexpr int kBoatSheetBit = 64;  // touches the robot only
+inline constexpr int kBoatProxyAffinity =
+    kAwakeBit | kHeldBit;  // as kFixedAffinity, less the robot
 inline constexpr int kBoatSheetAffinity = kRobotBit;
 inline constexpr int kFixedAffinity = kAwakeBit | kRobotBit | kHeldBit;
 inline constexpr int kAsleepAffinity = kAwakeBit | kRobotBit | kHeldBit;
@@ -70,7 +71,8 @@ inline std::string SuctionWeldName(int i) { return "suction_" + std::to_string(i
 inline constexpr double kCupLength = hw::kCupLength_m;  // bellows cup below the rod
 inline constexpr double kCollectorDepth = 0.1;
 inline constexpr double kCollectorWidth = 0.14;
-inline constexpr double kCollectorPad = 0.02;  // the damping pad on its floor  // square, inside: holds a few hundred pellets
+inline constexpr double kCollectorPad =
+    0.02;  // the damping pad on its floor  // square, inside: holds a few hundred pellets
 inline constexpr double kCollectorGap = 0.005;  // between the tube's end and the collector's rim
 
 }  // namespace binpick::twin::internal

@@ -276,9 +276,9 @@ std::string internal::BuildCellMjcf(const hw::CellConfig& config,
   // What is seen (cameras, scanners, pictures) has the configured sheet thickness. What collides
   // is at least 20 mm thick, growing outwards so the interior keeps its size: a pellet pressed
   // 1.5 mm into a 3 mm box would be pushed out through its far side.
-  x << OpenBox("boat_", L, W, H, t, "0.62 0.64 0.66 1",
-               Category(kBoatSheetBit, kBoatSheetAffinity, kFixedGroup) +
-                   " material=\"sheet_metal\"");
+  x << OpenBox(
+      "boat_", L, W, H, t, "0.62 0.64 0.66 1",
+      Category(kBoatSheetBit, kBoatSheetAffinity, kFixedGroup) + " material=\"sheet_metal\"");
   x << OpenBox("boat_collision_", L, W, H, std::max(t, 0.020), "0 0 0 0",
                Category(kBoatProxyBit, kBoatProxyAffinity, kCollisionOnlyGroup));
   x << Box("table", {0, 0, -t - 0.02}, {L / 2 + 0.15, W / 2 + 0.15, 0.02}, "0.35 0.3 0.25 1",
@@ -300,7 +300,8 @@ std::string internal::BuildCellMjcf(const hw::CellConfig& config,
     const Eigen::Matrix3d R = Eigen::AngleAxisd(phi, Eigen::Vector3d::UnitZ()).toRotationMatrix();
     x << "      <geom name=\"tube_stave_" << k << "\" type=\"box\" pos=\"" << Vec(centre)
       << "\" quat=\"" << Quat(R) << "\" size=\"" << Num(kTubeWall / 2) << " " << Num(half_width)
-      << " " << Num(tube.length_m / 2) << "\" rgba=\"0.75 0.75 0.78 1\" " << FixedCategory()
+      << " " << Num(tube.length_m / 2) << "\" rgba=\"0.75 0.75 0.78 1\" "
+      << FixedCategory()
       // A polished bore: its own low friction wins over the pellet's (priority), so that a
       // pellet with 0.5 mm clearance slides down instead of wedging.
       << " priority=\"1\" friction=\"0.1 0.001 0.0001\"/>\n";

@@ -68,7 +68,9 @@ std::string_view ToString(PelletLocation location) {
 
 struct CellWorld::Impl {
   double held_flush_z = 0.0;
-  Eigen::Vector3d held_face_P = Eigen::Vector3d::UnitZ();  // the gripped face's normal, pellet frame  // the held pellet's centre along the cup's axis, at the lip
+  Eigen::Vector3d held_face_P =
+      Eigen::Vector3d::UnitZ();  // the gripped face's normal, pellet frame  // the held pellet's
+                                 // centre along the cup's axis, at the lip
   struct Pellet {
     int body = -1;
     int geom = -1;
@@ -76,7 +78,7 @@ struct CellWorld::Impl {
     int dof = -1;   // ... and in qvel (6 values)
     int weld = -1;  // the suction weld's equality id
     bool asleep = false;
-    bool retired = false;  // at rest in the collector: out of the simulation for good
+    bool retired = false;          // at rest in the collector: out of the simulation for good
     int calm_checks = 0;           // sleep checks in a row it has been at rest while awake
     std::array<mjtNum, 7> rest{};  // qpos while asleep
     // Its inertial properties as compiled, restored when it wakes.
@@ -331,7 +333,7 @@ void CellWorld::Impl::TrySeal() {
     std::string where;
     double seal_gap = 0.0;
     Eigen::Vector3d face_P = Eigen::Vector3d::UnitZ();  // the gripped surface's outward normal
-    for (const double end : {-1.0, 1.0}) {  // the flat ends, outward normals -z and +z
+    for (const double end : {-1.0, 1.0}) {              // the flat ends, outward normals -z and +z
       const double gap = end * tip_P.z() - h;
       if (gap > s.max_gap_m || gap < -s.max_press_m) continue;
       if (-end * axis_P.z() < cos_max) continue;  // the cup must point into the face

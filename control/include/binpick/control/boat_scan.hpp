@@ -17,12 +17,13 @@
 namespace binpick::control {
 
 /// The sweep of the boat: parallel lanes along its x, serpentine (every other one sweeps back
-/// from where the last ended), each a linear move of the scanner at the configured scan speed, the boat floor `standoff_m` from the scanner, the laser line across the
-/// boat; lanes close enough that their lines overlap `top_m` above the floor. Then the strip
-/// along the wall the receiver faces, which the wall shadows from it, again with the tool turned
-/// half a turn (the receiver is taken to sit on the sensor's +y side, as on a scanCONTROL). Throws
-/// binpick::Error when the standoff or the top lie outside the scanner's range, or the boat is
-/// turned away from the base's x (the scan command sweeps along it).
+/// from where the last ended), each a linear move of the scanner at the configured scan speed, the
+/// boat floor `standoff_m` from the scanner, the laser line across the boat; lanes close enough
+/// that their lines overlap `top_m` above the floor. Then the strip along the wall the receiver
+/// faces, which the wall shadows from it, again with the tool turned half a turn (the receiver is
+/// taken to sit on the sensor's +y side, as on a scanCONTROL). Throws binpick::Error when the
+/// standoff or the top lie outside the scanner's range, or the boat is turned away from the base's
+/// x (the scan command sweeps along it).
 std::vector<hw::ScanCommand> PlanBoatScan(const hw::CellConfig& config,
                                           const hw::ScannerInfo& scanner, double standoff_m,
                                           double top_m);
