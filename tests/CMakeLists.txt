@@ -7,20 +7,25 @@ add_executable(binpick_unit_tests
   hw/kr5_test.cpp
   hw/pose_history_test.cpp
   hw/pose_test.cpp
+  control/cell_controller_test.cpp
   control/cli_test.cpp
+  control/grasp_planner_test.cpp
   perception/cloud_test.cpp
   perception/detect_test.cpp
+  perception/image_test.cpp
 )
 target_link_libraries(binpick_unit_tests PRIVATE binpick::hw binpick::perception binpick::control binpick_flags
                                                  GTest::gtest GTest::gtest_main)
 target_compile_definitions(binpick_unit_tests PRIVATE
   BINPICK_SCENES_DIR="${BINPICK_SCENES_DIR}")
+target_include_directories(binpick_unit_tests PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
 gtest_discover_tests(binpick_unit_tests DISCOVERY_TIMEOUT 60 PROPERTIES LABELS unit)
 
 if(BINPICK_WITH_TWIN)
   add_executable(binpick_twin_tests
     twin/arm_model_test.cpp
     twin/cell_world_test.cpp
+    twin/clear_test.cpp
     twin/scan_command_test.cpp
     twin/scene_command_test.cpp
     twin/sim_robot_test.cpp
@@ -31,7 +36,10 @@ if(BINPICK_WITH_TWIN)
                                                    nlohmann_json::nlohmann_json GTest::gtest
                                                    GTest::gtest_main)
   target_compile_definitions(binpick_twin_tests PRIVATE BINPICK_SCENES_DIR="${BINPICK_SCENES_DIR}")
-  target_include_directories(binpick_twin_tests PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
+  # The clearing tests build the twin's cell as binpick clear does (control/src/twin_cell.hpp).
+  target_include_directories(binpick_twin_tests PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}
+                                                        ${PROJECT_SOURCE_DIR}/control/src)
+  target_compile_definitions(binpick_twin_tests PRIVATE BINPICK_WITH_TWIN=1)
   gtest_discover_tests(binpick_twin_tests DISCOVERY_TIMEOUT 60 PROPERTIES LABELS twin)
 endif()
 

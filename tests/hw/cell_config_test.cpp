@@ -51,7 +51,7 @@ TEST(CellConfig, TheDefaultFileLoadsWithItsValues) {
   EXPECT_EQ(cfg.scanner.backend, ScannerBackend::kTwin);
   EXPECT_EQ(cfg.robot.kuka.cycle, std::chrono::milliseconds(12));
   EXPECT_EQ(cfg.robot.kuka.port, 49152);
-  EXPECT_NEAR(cfg.robot.speeds.scan_speed_mps, 0.05, 1e-12);
+  EXPECT_NEAR(cfg.robot.speeds.scan_speed_mps, 0.1, 1e-12);
   EXPECT_NEAR(cfg.robot.speeds.ptp_fraction, 0.5, 1e-12);
   EXPECT_EQ(cfg.camera.intrinsics.width_px, 1280);
   EXPECT_EQ(cfg.camera.exposure, std::chrono::microseconds(10000));

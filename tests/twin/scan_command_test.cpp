@@ -72,7 +72,7 @@ TEST(ScanCommand, WritesTheScanAndItsCloudLiesOnThePile) {
   ASSERT_EQ(code, kExitOk) << stderr_text.str();
   EXPECT_NE(stdout_text.str().find("scan of 15 pellets, seed 2:"), std::string::npos)
       << stdout_text.str();
-  EXPECT_NE(stderr_text.str().find("sweeping lane 1/"), std::string::npos);  // progress
+  EXPECT_NE(stderr_text.str().find("lane 1/"), std::string::npos);  // progress
 
   std::ifstream summary_file(out / "scan.json");
   const nlohmann::json summary = nlohmann::json::parse(summary_file);

@@ -781,6 +781,16 @@ std::vector<SuctionEvent> CellWorld::TakeSuctionEvents() {
   return std::exchange(impl_->suction_events, {});
 }
 
+void CellWorld::PushPellet(int id, const Eigen::Vector3d& velocity_mps) {
+  Impl& w = *impl_;
+  if (id < 0 || id >= PelletCount()) throw Error("twin: no pellet " + std::to_string(id));
+  if (!velocity_mps.allFinite()) throw Error("twin: a pellet's push must be finite");
+  Impl::Pellet& p = w.pellets[static_cast<std::size_t>(id)];
+  if (p.retired || id == w.held) return;
+  if (p.asleep) w.Wake(p);
+  for (int j = 0; j < 3; ++j) w.data->qvel[p.dof + j] = velocity_mps[j];
+}
+
 int CellWorld::AsleepCount() const {
   return static_cast<int>(std::count_if(impl_->pellets.begin(), impl_->pellets.end(),
                                         [](const Impl::Pellet& p) { return p.asleep; }));

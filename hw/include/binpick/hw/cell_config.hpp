@@ -39,7 +39,7 @@ struct RobotSpeeds {
   double ptp_fraction = 0.5;           // of each axis's maximum speed ($VEL_AXIS, 0..1]
   double acceleration_fraction = 0.5;  // $ACC_AXIS (0..1]
   double lin_speed_mps = 0.25;         // m/s, $VEL.CP for LIN moves
-  double scan_speed_mps = 0.05;        // m/s, during the laser sweep
+  double scan_speed_mps = 0.1;         // m/s, during the laser sweep
   double approach_m = 0.05;            // m, pick approach distance above the grasp
 };
 
@@ -99,7 +99,7 @@ struct ScanControlConfig {
 struct ScannerConfig {
   ScannerBackend backend = ScannerBackend::kTwin;
   std::string model = "scanCONTROL2900-50";
-  double profile_rate_hz = 100.0;  // Hz
+  double profile_rate_hz = 200.0;  // Hz
   int points_per_profile = 1280;   // 160, 320, 640 or 1280
   std::chrono::microseconds exposure{1000};
   ScanControlConfig scancontrol;

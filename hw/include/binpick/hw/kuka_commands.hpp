@@ -14,7 +14,7 @@ enum class Command : int {
   kCameraPose = 3,  // PTP to the pose in [1..6], hold still for the image
   kScan = 5,        // PTP to the start pose in [1..6], LIN along base X by [9] mm at [10] mm/s
   kPick = 7,        // approach above the pose in [1..6] by [9] mm, LIN down, suction, LIN up
-  kDrop = 9,        // to the pose in [1..6], suction off, retreat
+  kDrop = 9,        // above the pose in [1..6] by [9] mm, LIN down, suction off, LIN up
   kCalibrate = 11,  // visit the taught calibration poses
 };
 

@@ -217,6 +217,9 @@ class CellWorld {
   double MaxPenetration() const;
   std::vector<PelletTruth> Truth() const;
   PelletLocation Location(int id) const;
+  /// Sets a pellet moving (it wakes): a knock, for tests of what the cell notices. A pellet on the
+  /// cup or in the collector is left alone. Throws binpick::Error for a bad id or velocity.
+  void PushPellet(int id, const Eigen::Vector3d& velocity_mps);
   /// Pellets asleep now (0 when PhysicsOptions::sleep is off).
   int AsleepCount() const;
 

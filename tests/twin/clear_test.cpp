@@ -1,0 +1,255 @@
+// Clearing boats on the twin: binpick clear end to end, and the cell controller against the faults
+// a cell has (a cup that does not seal, a pellet dropped on the way, a pellet knocked by a pick, a
+// tube that is not where it should be, a camera that stops answering). The twin's ground truth
+// says where every pellet ended.
+#include <filesystem>
+#include <fstream>
+#include <memory>
+#include <sstream>
+
+#include <gtest/gtest.h>
+#include <nlohmann/json.hpp>
+#include <unistd.h>
+
+#include <binpick/control/cell_controller.hpp>
+#include <binpick/control/cli.hpp>
+#include <binpick/hw/errors.hpp>
+
+#include "test_config.hpp"
+#include "twin_cell.hpp"
+
+namespace binpick::control {
+namespace {
+
+using binpick::test::Config;
+
+std::filesystem::path TempDir(const std::string& name) {
+  const auto dir = std::filesystem::temp_directory_path() /
+                   ("binpick_clear_test_" + name + "_" + std::to_string(::getpid()));
+  std::filesystem::remove_all(dir);
+  return dir;
+}
+
+struct Outcome {
+  int collector = 0;
+  int boat = 0;
+  int lost = 0;
+  int fixed_collisions = 0;
+};
+
+Outcome Where(internal::TwinCell& cell) {
+  cell.world.Step(0.5);  // the last pellet down the tube
+  Outcome o;
+  for (const twin::PelletTruth& t : cell.world.Truth()) {
+    o.collector += t.location == twin::PelletLocation::kCollector;
+    o.boat += t.location == twin::PelletLocation::kBoat || t.location == twin::PelletLocation::kHeld;
+    o.lost += t.location == twin::PelletLocation::kLost;
+  }
+  for (const twin::Collision& c : cell.robot.Collisions())
+    o.fixed_collisions += c.other_geom.rfind("pellet_", 0) != 0;
+  return o;
+}
+
+std::unique_ptr<internal::TwinCell> MakeCell(int pellets, std::uint64_t seed, int layers,
+                                             std::optional<Eigen::Vector2d> tube_offset = {}) {
+  internal::TwinCellOptions o;
+  o.pile.pellets = pellets;
+  o.pile.seed = seed;
+  o.pile.layers = layers;
+  o.tube_offset_m = tube_offset;
+  std::ostringstream quiet;
+  return internal::TwinCell::Make(Config(), o, quiet);
+}
+
+// ---- binpick clear, as the README runs it ------------------------------------------------------
+
+TEST(ClearCommand, ClearsASeeded20PelletBoatWithNothingLostAndNoCollision) {
+  const auto out = TempDir("cli");
+  std::ostringstream stdout_text;
+  std::ostringstream stderr_text;
+  const int code = RunCli({"clear", "--pellets", "20", "--seed", "1", "--layers", "2", "--report",
+                           out.string()},
+                          stdout_text, stderr_text);
+  ASSERT_EQ(code, kExitOk) << stdout_text.str() << stderr_text.str();
+  EXPECT_NE(stderr_text.str().find("pellets left 0 | placed 20"), std::string::npos)
+      << stderr_text.str();  // the progress line
+  std::ifstream in(out / "report.json");
+  const nlohmann::json r = nlohmann::json::parse(in);
+  EXPECT_TRUE(r["cleared"].get<bool>());
+  EXPECT_EQ(r["pellets_initial"].get<int>(), 20);
+  EXPECT_EQ(r["pellets_in_collector"].get<int>(), 20);
+  EXPECT_EQ(r["pellets_left"].get<int>(), 0);
+  EXPECT_EQ(r["pellets_lost"].get<int>(), 0);
+  EXPECT_EQ(r["collisions"].get<int>(), 0);
+  EXPECT_GE(r["attempts"].get<int>(), 20);
+  EXPECT_EQ(r["picks"].get<int>(), 20);
+  EXPECT_GE(r["scans"].get<int>(), 2);  // the last one shows the boat empty
+  EXPECT_LT(r["tube_localisation_error_mm"].get<double>(), 0.2);
+  const double sim = r["sim_time_s"].get<double>();
+  const auto& t = r["time_s"];
+  EXPECT_NEAR(t["scan"].get<double>() + t["motion"].get<double>(), sim, 0.05 * sim);
+  for (const char* picture : {"first_scan_detections.png", "first_image.png", "tube_mouth.png",
+                              "final_state.png", "final_overview.png"}) {
+    EXPECT_TRUE(std::filesystem::exists(out / picture)) << picture;
+  }
+  std::filesystem::remove_all(out);
+}
+
+TEST(ClearCommand, ATubeThatIsNotWhereItShouldBeStopsTheRunBeforeAnyPick) {
+  const auto out = TempDir("tube");
+  std::ostringstream o;
+  std::ostringstream e;
+  const int code = RunCli({"clear", "--pellets", "3", "--seed", "2", "--layers", "1",
+                           "--tube-offset-mm", "40", "0", "--report", out.string()},
+                          o, e);
+  EXPECT_EQ(code, kExitFailure);
+  EXPECT_NE(e.str().find("stopped: the tube's mouth was not found within 10"), std::string::npos)
+      << e.str();
+  std::ifstream in(out / "report.json");
+  const nlohmann::json r = nlohmann::json::parse(in);
+  EXPECT_EQ(r["attempts"].get<int>(), 0);
+  EXPECT_EQ(r["pellets_left"].get<int>(), 3);
+  EXPECT_EQ(r["collisions"].get<int>(), 0);
+  EXPECT_TRUE(std::filesystem::exists(out / "tube_mouth.png"));
+  std::filesystem::remove_all(out);
+}
+
+// ---- Faults, against the controller directly ---------------------------------------------------
+
+TEST(ClearFaults, ACupThatDoesNotSealMovesOnAndTriesAgain) {
+  auto cell = MakeCell(4, 3, 1);
+  // The first two picks: the vacuum is cut every cycle of the command (a leaking cup).
+  int picks_to_spoil = 2;
+  bool spoiling = false;
+  const int handle = cell->robot.AddCycleObserver([&](const hw::RobotState&) {
+    if (spoiling) cell->world.SetSuction(false);
+  });
+  struct SpoilingRobot final : hw::Robot {
+    hw::Robot& inner;
+    std::function<void(bool)> spoil;
+    int* left;
+    SpoilingRobot(hw::Robot& r, std::function<void(bool)> s, int* n)
+        : hw::Robot("spoiling"), inner(r), spoil(std::move(s)), left(n) {}
+    hw::CommandResult Execute(const hw::RobotCommand& c, std::chrono::milliseconds t) override {
+      const bool spoil_this = std::holds_alternative<hw::PickCommand>(c) && (*left)-- > 0;
+      spoil(spoil_this);
+      hw::CommandResult r = inner.Execute(c, t);
+      spoil(false);
+      return r;
+    }
+    void Stop() override { inner.Stop(); }
+    bool AcknowledgeFault(std::string* why) override { return inner.AcknowledgeFault(why); }
+    hw::RobotState LatestState() const override { return inner.LatestState(); }
+    hw::PoseHistory PosesBetween(hw::Timestamp b, hw::Timestamp e) const override {
+      return inner.PosesBetween(b, e);
+    }
+    const hw::Kr5Kinematics& Kinematics() const override { return inner.Kinematics(); }
+    void OnConfigure() override {}
+    void OnActivate() override {}
+    void OnDeactivate() override {}
+    void OnCleanup() override {}
+  } robot(cell->robot, [&](bool on) { spoiling = on; }, &picks_to_spoil);
+  robot.Configure();
+  robot.Activate();
+  CellController controller(Config(), {robot, cell->camera, cell->scanner});
+  const ClearReport r = controller.Run();
+  cell->robot.RemoveCycleObserver(handle);
+  EXPECT_TRUE(r.cleared) << r.stop_reason;
+  EXPECT_EQ(r.seal_failures, 2);
+  EXPECT_EQ(r.attempts, r.picks + 2);
+  const Outcome o = Where(*cell);
+  EXPECT_EQ(o.collector, 4);
+  EXPECT_EQ(o.fixed_collisions, 0);
+}
+
+TEST(ClearFaults, APelletDroppedOnTheWayIsNoticedAtOnceAndFoundAgainByARescan) {
+  auto cell = MakeCell(3, 4, 1);
+  // On the way to the tube with the first pellet, 60 ms after it leaves above the boat, the
+  // vacuum fails once.
+  int cycles_carrying = 0;
+  bool done = false;
+  const int handle = cell->robot.AddCycleObserver([&](const hw::RobotState& s) {
+    if (done || !s.vacuum || s.status != static_cast<int>(hw::kuka::Command::kCameraPose)) {
+      cycles_carrying = 0;
+      return;
+    }
+    if (++cycles_carrying == 5) {
+      cell->world.SetSuction(false);
+      done = true;
+    }
+  });
+  CellController controller(Config(), {cell->robot, cell->camera, cell->scanner});
+  const ClearReport r = controller.Run();
+  cell->robot.RemoveCycleObserver(handle);
+  ASSERT_TRUE(done);
+  EXPECT_TRUE(r.cleared) << r.stop_reason;
+  EXPECT_EQ(r.lost_in_transit, 1);
+  EXPECT_GE(r.scans, 3);  // the first, the one that found it again, the empty one
+  const Outcome o = Where(*cell);
+  EXPECT_EQ(o.collector, 3);
+  EXPECT_EQ(o.lost, 0);
+  EXPECT_EQ(o.fixed_collisions, 0);
+}
+
+TEST(ClearFaults, APelletKnockedByAPickIsSeenInTheImageAndNotPickedWhereItWas) {
+  auto cell = MakeCell(12, 5, 1);
+  // As the first pick's retreat starts, every other pellet is knocked sideways.
+  bool knocked = false;
+  const int handle = cell->robot.AddCycleObserver([&](const hw::RobotState& s) {
+    if (knocked || !s.vacuum || s.status != static_cast<int>(hw::kuka::Command::kPick)) return;
+    for (int i = 0; i < cell->world.PelletCount(); ++i)
+      if (i != cell->world.HeldPellet())
+        cell->world.PushPellet(i, Eigen::Vector3d(0.08 * ((i % 2) ? 1 : -1), 0.05, 0.0));
+    knocked = true;
+  });
+  CellController controller(Config(), {cell->robot, cell->camera, cell->scanner});
+  const ClearReport r = controller.Run();
+  cell->robot.RemoveCycleObserver(handle);
+  ASSERT_TRUE(knocked);
+  EXPECT_TRUE(r.cleared) << r.stop_reason;
+  EXPECT_GE(r.large_disturbances, 1);  // much changed: rescanned rather than picking stale poses
+  EXPECT_GE(r.hypotheses_dropped, 1);
+  EXPECT_EQ(r.seal_failures, 0);
+  const Outcome o = Where(*cell);
+  EXPECT_EQ(o.collector, 12);
+  EXPECT_EQ(o.fixed_collisions, 0);
+}
+
+// A camera that answers a few frames and then no more.
+struct FailingCamera final : hw::Camera {
+  hw::Camera& inner;
+  int frames_left;
+  FailingCamera(hw::Camera& c, int n) : hw::Camera("failing camera"), inner(c), frames_left(n) {}
+  hw::Image Grab(std::chrono::milliseconds timeout) override {
+    if (frames_left-- <= 0) {
+      throw TimeoutError("camera: no frame within " + std::to_string(timeout.count()) +
+                             " ms");
+    }
+    return inner.Grab(timeout);
+  }
+  void SetExposure(std::chrono::microseconds e) override { inner.SetExposure(e); }
+  void SetGain(double g) override { inner.SetGain(g); }
+  hw::CameraInfo Info() const override { return inner.Info(); }
+  void OnConfigure() override {}
+  void OnActivate() override {}
+  void OnDeactivate() override {}
+  void OnCleanup() override {}
+};
+
+TEST(ClearFaults, ACameraThatStopsAnsweringStopsTheRunWithTheReasonAndTheArmStill) {
+  auto cell = MakeCell(6, 6, 1);
+  FailingCamera camera(cell->camera, 3);  // the tube, the boat, one placement
+  camera.Configure();
+  camera.Activate();
+  CellController controller(Config(), {cell->robot, camera, cell->scanner});
+  const ClearReport r = controller.Run();
+  EXPECT_FALSE(r.cleared);
+  EXPECT_NE(r.stop_reason.find("no frame within"), std::string::npos) << r.stop_reason;
+  EXPECT_FALSE(cell->robot.LatestState().fault);
+  const Outcome o = Where(*cell);
+  EXPECT_EQ(o.lost, 0);  // what it had on the cup is still there or placed
+  EXPECT_EQ(o.fixed_collisions, 0);
+}
+
+}  // namespace
+}  // namespace binpick::control
