@@ -398,6 +398,10 @@ struct CellController::Impl {
                              hw::FormatKuka(hw::ToKuka(s.X_BaseTcp)) + ": " + f->why);
       return *f;
     }
+    // The pellet still on the cup (the vacuum switch), whatever the robot made of it.
+    if (!dev.robot.LatestState().vacuum) {
+      return LostInTransit("the vacuum switch was off at the tube's view");
+    }
     std::string why;
     const std::optional<DropPlan> drop =
         planner.PlanDrop(*grasp, mouth, dev.robot.LatestState().joints, &why);

@@ -66,8 +66,8 @@ perception::Detection Lying(const hw::CellConfig& cfg, double x, double y, doubl
 }
 
 hw::Joints CameraHomeJoints(const GraspPlanner& planner, const hw::CellConfig& cfg) {
-  const hw::IkResult ik = planner.Kinematics().Inverse(cfg.robot.X_BaseTcp_camera_home,
-                                                        cfg.robot.home);
+  const hw::IkResult ik =
+      planner.Kinematics().Inverse(cfg.robot.X_BaseTcp_camera_home, cfg.robot.home);
   EXPECT_TRUE(ik.nearest.has_value()) << ik.reason;
   return ik.solutions[*ik.nearest].q;
 }
@@ -78,8 +78,7 @@ TEST(GraspPlanner, AStandingPelletInTheOpenIsTakenSquareOnItsEnd) {
   planner.SetScene(Scene(cfg, StandingTop(cfg, 0.02, -0.01)));
   const perception::Detection d = Standing(cfg, 0.02, -0.01);
   const auto plan = planner.PlanGrasp(d, CameraHomeJoints(planner, cfg));
-  ASSERT_TRUE(std::holds_alternative<GraspPlan>(plan))
-      << std::get<GraspRejection>(plan).why;
+  ASSERT_TRUE(std::holds_alternative<GraspPlan>(plan)) << std::get<GraspRejection>(plan).why;
   const GraspPlan& g = std::get<GraspPlan>(plan);
   EXPECT_EQ(g.tilt_deg, 0.0);
   EXPECT_LT((g.X_BaseTcp_grasp.translation() - d.grasp_Base).norm(), 1e-9);
@@ -102,8 +101,7 @@ TEST(GraspPlanner, BesideAWallTheCupMovesOffTheEndsCentreAwayFromIt) {
   const double x = cfg.boat.interior_length_m / 2 - cfg.pellet.diameter_m / 2;
   planner.SetScene(Scene(cfg, StandingTop(cfg, x, 0.0)));
   const auto plan = planner.PlanGrasp(Standing(cfg, x, 0.0), CameraHomeJoints(planner, cfg));
-  ASSERT_TRUE(std::holds_alternative<GraspPlan>(plan))
-      << std::get<GraspRejection>(plan).why;
+  ASSERT_TRUE(std::holds_alternative<GraspPlan>(plan)) << std::get<GraspRejection>(plan).why;
   const GraspPlan& g = std::get<GraspPlan>(plan);
   const Eigen::Vector3d tip_Boat = cfg.boat.X_BaseBoat.inverse() * g.X_BaseTcp_grasp.translation();
   // 1.5 mm towards the middle: the cup (4 mm) still whole on the 6 mm face, 0.5 mm to spare.
@@ -182,10 +180,8 @@ TEST(GraspPlanner, ASideGrippedPelletIsTurnedUprightForTheDrop) {
     for (double a = 0.2; a <= M_PI - 0.2; a += 0.03)
       side.emplace_back(0.03 + t, r * std::cos(a), r + r * std::sin(a));
   planner.SetScene(Scene(cfg, side));
-  const auto plan =
-      planner.PlanGrasp(Lying(cfg, 0.03, 0.0, 0.0), CameraHomeJoints(planner, cfg));
-  ASSERT_TRUE(std::holds_alternative<GraspPlan>(plan))
-      << std::get<GraspRejection>(plan).why;
+  const auto plan = planner.PlanGrasp(Lying(cfg, 0.03, 0.0, 0.0), CameraHomeJoints(planner, cfg));
+  ASSERT_TRUE(std::holds_alternative<GraspPlan>(plan)) << std::get<GraspRejection>(plan).why;
   const GraspPlan& g = std::get<GraspPlan>(plan);
   // Held by its side: the axis across the cup's, the centre one radius beyond the tip.
   EXPECT_LT(std::abs(g.X_TcpPellet.linear().col(2).z()), 1e-9);

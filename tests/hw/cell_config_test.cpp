@@ -168,8 +168,8 @@ colour: blue
       "image width [0, 1280]",
       "test.yaml:17: scanner.model: unknown model 'scanCONTROL9999' (known: scanCONTROL2900-50, "
       "scanCONTROL2900-100)",
-      "test.yaml:18: scanner.exposure_us: 50000 us does not fit in one profile period of 10000 us "
-      "at 100 Hz",
+      "test.yaml:18: scanner.exposure_us: 50000 us does not fit in one profile period of 5000 us "
+      "at 200 Hz",
       "test.yaml:23: calibration.X_FlangeScanner: given twice (first at line 22)",
       "test.yaml:28: tube.inner_diameter_mm: the tube's inner diameter of 11 mm leaves no "
       "clearance for a pellet of diameter 12 mm",

@@ -42,7 +42,8 @@ Outcome Where(internal::TwinCell& cell) {
   Outcome o;
   for (const twin::PelletTruth& t : cell.world.Truth()) {
     o.collector += t.location == twin::PelletLocation::kCollector;
-    o.boat += t.location == twin::PelletLocation::kBoat || t.location == twin::PelletLocation::kHeld;
+    o.boat +=
+        t.location == twin::PelletLocation::kBoat || t.location == twin::PelletLocation::kHeld;
     o.lost += t.location == twin::PelletLocation::kLost;
   }
   for (const twin::Collision& c : cell.robot.Collisions())
@@ -67,9 +68,9 @@ TEST(ClearCommand, ClearsASeeded20PelletBoatWithNothingLostAndNoCollision) {
   const auto out = TempDir("cli");
   std::ostringstream stdout_text;
   std::ostringstream stderr_text;
-  const int code = RunCli({"clear", "--pellets", "20", "--seed", "1", "--layers", "2", "--report",
-                           out.string()},
-                          stdout_text, stderr_text);
+  const int code =
+      RunCli({"clear", "--pellets", "20", "--seed", "1", "--layers", "2", "--report", out.string()},
+             stdout_text, stderr_text);
   ASSERT_EQ(code, kExitOk) << stdout_text.str() << stderr_text.str();
   EXPECT_NE(stderr_text.str().find("pellets left 0 | placed 20"), std::string::npos)
       << stderr_text.str();  // the progress line
@@ -148,7 +149,8 @@ TEST(ClearFaults, ACupThatDoesNotSealMovesOnAndTriesAgain) {
     void OnActivate() override {}
     void OnDeactivate() override {}
     void OnCleanup() override {}
-  } robot(cell->robot, [&](bool on) { spoiling = on; }, &picks_to_spoil);
+  } robot(
+      cell->robot, [&](bool on) { spoiling = on; }, &picks_to_spoil);
   robot.Configure();
   robot.Activate();
   CellController controller(Config(), {robot, cell->camera, cell->scanner});
@@ -163,9 +165,9 @@ TEST(ClearFaults, ACupThatDoesNotSealMovesOnAndTriesAgain) {
 }
 
 TEST(ClearFaults, APelletDroppedOnTheWayIsNoticedAtOnceAndFoundAgainByARescan) {
-  auto cell = MakeCell(3, 4, 1);
-  // On the way to the tube with the first pellet, 60 ms after it leaves above the boat, the
-  // vacuum fails once.
+  auto cell = MakeCell(3, 7, 1);
+  // On the way to the tube with the first pellet, as it leaves above the boat, the vacuum fails
+  // once: the pellet falls back into the boat.
   int cycles_carrying = 0;
   bool done = false;
   const int handle = cell->robot.AddCycleObserver([&](const hw::RobotState& s) {
@@ -173,7 +175,7 @@ TEST(ClearFaults, APelletDroppedOnTheWayIsNoticedAtOnceAndFoundAgainByARescan) {
       cycles_carrying = 0;
       return;
     }
-    if (++cycles_carrying == 5) {
+    if (++cycles_carrying == 1) {
       cell->world.SetSuction(false);
       done = true;
     }
@@ -222,8 +224,7 @@ struct FailingCamera final : hw::Camera {
   FailingCamera(hw::Camera& c, int n) : hw::Camera("failing camera"), inner(c), frames_left(n) {}
   hw::Image Grab(std::chrono::milliseconds timeout) override {
     if (frames_left-- <= 0) {
-      throw TimeoutError("camera: no frame within " + std::to_string(timeout.count()) +
-                             " ms");
+      throw TimeoutError("camera: no frame within " + std::to_string(timeout.count()) + " ms");
     }
     return inner.Grab(timeout);
   }

@@ -290,8 +290,8 @@ hw::CommandResult SimulatedRobot::Execute(const hw::RobotCommand& command,
   } else if (const auto* camera = std::get_if<hw::CameraPoseCommand>(&command)) {
     std::optional<Motion> m = ptp_to_pose(q0, camera->X_BaseTcp);
     if (!m) return refuse(why);
-    acknowledge();
     run.carrying = world_.Vacuum();  // a pellet on the cup must stay there
+    acknowledge();
     if (!MoveTo(run, *m)) return run.result;
     if (!Hold(run, 0.1)) return run.result;  // settle for the image
   } else if (const auto* scan = std::get_if<hw::ScanCommand>(&command)) {
@@ -344,8 +344,8 @@ hw::CommandResult SimulatedRobot::Execute(const hw::RobotCommand& command,
     if (!down) return refuse("drop descent: " + why);
     std::optional<Motion> up = lin(down->End(), X_above, options_.cartesian.speed_mps);
     if (!up) return refuse("drop retreat: " + why);
-    acknowledge();
     run.carrying = world_.Vacuum();
+    acknowledge();
     if (!MoveTo(run, *to_above)) return run.result;
     if (!MoveTo(run, *down)) return run.result;
     run.carrying = false;
