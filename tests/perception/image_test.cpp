@@ -116,8 +116,9 @@ TEST(ImageChange, ImagesOfDifferentSizesAreRefusedWithTheirSizes) {
 TEST(TubeMouth, IsFoundWithinATwentiethOfAMillimetreWhereverItIsInItsUncertainty) {
   const hw::CellConfig cfg = Config();
   const CameraModel camera = AboveTheTube(cfg, -0.05);
-  for (const Eigen::Vector2d offset : {Eigen::Vector2d(0.003, -0.004),
-                                       Eigen::Vector2d(-0.007, 0.006), Eigen::Vector2d(0.0, 0.0)}) {
+  for (const Eigen::Vector2d& offset :
+       {Eigen::Vector2d(0.003, -0.004), Eigen::Vector2d(-0.007, 0.006),
+        Eigen::Vector2d(0.0, 0.0)}) {
     const Eigen::Vector3d mouth =
         cfg.tube.X_BaseTube.translation() + Eigen::Vector3d(offset.x(), offset.y(), 0);
     const TubeMouth m = LocateTubeMouth(TubeImage(cfg, camera, mouth), camera, cfg.tube);

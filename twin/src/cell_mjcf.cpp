@@ -316,6 +316,23 @@ std::string internal::BuildCellMjcf(const hw::CellConfig& config,
   x << Box("collector_pad", {0, 0, kCollectorPad / 2},
            {kCollectorWidth / 2, kCollectorWidth / 2, kCollectorPad / 2}, "0.2 0.3 0.2 1",
            FixedCategory() + " priority=\"1\" solref=\"0.02 1.5\" friction=\"1 0.01 0.001\"");
+  // A lid with a square opening just round the tube: only what goes down the tube gets in; a
+  // pellet that misses the mouth ends on the lid or the floor (lost).
+  {
+    const double hole = 2 * (bore + kTubeWall) + 0.002;
+    const double lid = 0.003;
+    const double W2 = kCollectorWidth / 2;
+    const double side = (kCollectorWidth - hole) / 2;
+    const double z = kCollectorDepth + lid / 2;
+    x << Box("collector_lid_xp", {hole / 2 + side / 2, 0, z}, {side / 2, W2, lid / 2},
+             "0.3 0.5 0.3 1", FixedCategory());
+    x << Box("collector_lid_xn", {-hole / 2 - side / 2, 0, z}, {side / 2, W2, lid / 2},
+             "0.3 0.5 0.3 1", FixedCategory());
+    x << Box("collector_lid_yp", {0, hole / 2 + side / 2, z}, {hole / 2, side / 2, lid / 2},
+             "0.3 0.5 0.3 1", FixedCategory());
+    x << Box("collector_lid_yn", {0, -hole / 2 - side / 2, z}, {hole / 2, side / 2, lid / 2},
+             "0.3 0.5 0.3 1", FixedCategory());
+  }
   x << "      </body>\n";
   x << "    </body>\n";
 
