@@ -199,8 +199,9 @@ struct CellController::Impl {
     const perception::TubeMouth m = perception::LocateTubeMouth(image, tube_camera, cfg.tube);
     if (observer.tube_located) observer.tube_located(image, m);
     if (!m.found) {
-      return event::Fault{"the tube's mouth was not found within " +
-                          std::to_string(cfg.tube.mouth_uncertainty_m * 1e3) +
+      char within[32];
+      std::snprintf(within, sizeof within, "%.1f", cfg.tube.mouth_uncertainty_m * 1e3);
+      return event::Fault{"the tube's mouth was not found within " + std::string(within) +
                           " mm of its nominal position: " + m.why_not +
                           "; check the tube and tube.X_BaseTube"};
     }

@@ -5,7 +5,6 @@
 #include <chrono>
 #include <cmath>
 #include <cstdio>
-#include <cstdlib>
 #include <filesystem>
 #include <memory>
 #include <ostream>
@@ -15,6 +14,7 @@
 #include <nlohmann/json.hpp>
 
 #include <binpick/control/cell_controller.hpp>
+#include <binpick/control/cli.hpp>
 #include <binpick/hw/cell_config.hpp>
 #include <binpick/hw/errors.hpp>
 
@@ -67,6 +67,10 @@ int Clear(CliContext& ctx, const ClearArgs& a) {
   TwinCellOptions to;
   to.pile = a;
   if (!a.tube_offset_mm.empty()) {
+    if (!std::isfinite(a.tube_offset_mm[0]) || !std::isfinite(a.tube_offset_mm[1])) {
+      ctx.err << "binpick clear: --tube-offset-mm: expected two finite numbers (mm)\n";
+      return kExitUsage;
+    }
     to.tube_offset_m = Eigen::Vector2d(a.tube_offset_mm[0], a.tube_offset_mm[1]) * 1e-3;
   }
   std::unique_ptr<TwinCell> cell = TwinCell::Make(cfg, to, ctx.err);
@@ -98,12 +102,6 @@ int Clear(CliContext& ctx, const ClearArgs& a) {
                   left, r.pellets_removed, r.picks, r.attempts, r.seal_failures + r.lost_in_transit,
                   r.scans, rate, sim, wall, eta);
     ctx.err << line << std::flush;
-    if (std::getenv("BINPICK_DEBUG_PELLET")) {
-      const int id = std::atoi(std::getenv("BINPICK_DEBUG_PELLET"));
-      const Eigen::Vector3d c = cell->world.PelletPose(id).translation() * 1e3;
-      ctx.err << "DEBUG pellet " << id << " " << c.transpose() << " "
-              << ToString(cell->world.Location(id)) << "\n";
-    }
   };
   observer.first_scan = [&](const perception::Cloud& cloud, const perception::DetectResult& d,
                             const hw::Image& image, const perception::CameraModel&) {
@@ -259,7 +257,8 @@ void AddClearCommand(CLI::App& app, CliContext& ctx) {
       ->add_option("--tube-offset-mm", a->tube_offset_mm,
                    "the twin's tube off its nominal position by X Y mm (default: seeded, within "
                    "the configured uncertainty)")
-      ->expected(2);
+      ->expected(2)
+      ->check(CLI::Range(-200.0, 200.0));
   clear->callback(Guarded(ctx, [&ctx, a] { return Clear(ctx, *a); }));
 }
 

@@ -271,8 +271,10 @@ TubeMouth LocateTubeMouth(const hw::Image& image, const CameraModel& camera,
   for (std::size_t i = 0; i < found.size() && i < 6; ++i)
     candidates.emplace_back(found[i][0], found[i][1]);
   if (candidates.empty()) {
-    return fail("no circle of the bore's size (" + std::to_string(r_px) +
-                " px radius) within the search area");
+    char text[120];
+    std::snprintf(text, sizeof text,
+                  "no circle of the bore's size (%.0f px radius) within the search area", r_px);
+    return fail(text);
   }
 
   std::optional<TubeMouth> best;

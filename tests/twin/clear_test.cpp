@@ -104,7 +104,8 @@ TEST(ClearCommand, ATubeThatIsNotWhereItShouldBeStopsTheRunBeforeAnyPick) {
                            "--tube-offset-mm", "40", "0", "--report", out.string()},
                           o, e);
   EXPECT_EQ(code, kExitFailure);
-  EXPECT_NE(e.str().find("stopped: the tube's mouth was not found within 10"), std::string::npos)
+  EXPECT_NE(e.str().find("stopped: the tube's mouth was not found within 10.0 mm"),
+            std::string::npos)
       << e.str();
   std::ifstream in(out / "report.json");
   const nlohmann::json r = nlohmann::json::parse(in);
