@@ -134,6 +134,7 @@ struct CellController::Impl {
   perception::CameraModel tube_camera;
   hw::Pose X_BaseTcp_tube_view = hw::Pose::Identity();
   Eigen::Vector3d mouth = Eigen::Vector3d::Zero();
+  hw::CommandResult last_move;     // the last robot command's result
   bool placement_pending = false;  // a pellet dropped, the mouth not yet seen clear since
   int scans_without_pick = 0;
   bool picked_since_scan = false;
@@ -159,8 +160,18 @@ struct CellController::Impl {
   // Runs a robot command, timing it as motion; a result that is neither done nor a refusal is a
   // fault event unless `allow` says otherwise.
   hw::CommandResult Move(const hw::RobotCommand& command, double* clock_s = nullptr) {
+    if (stop_requested) {
+      hw::CommandResult stopped;
+      stopped.status = hw::CommandStatus::kStopped;
+      stopped.detail = "stopped on request";
+      stopped.state = dev.robot.LatestState();
+      last_move = stopped;
+      return stopped;
+    }
     const double t0 = Now();
     hw::CommandResult r = dev.robot.Execute(command, options.command_timeout);
+    last_move = r;
+    if (r.status == hw::CommandStatus::kFault && !r.vacuum_lost) ++report.robot_faults;
     const double dt = Now() - t0;
     (clock_s ? *clock_s : report.motion_s) += dt;
     if (std::holds_alternative<hw::CameraPoseCommand>(command)) report.camera_moves_s += dt;
@@ -180,6 +191,15 @@ struct CellController::Impl {
     return image;
   }
 
+  // What an observer (pictures, progress) fails at is logged; it does not stop the cell.
+  void Notify(const char* what, const std::function<void()>& call) {
+    try {
+      call();
+    } catch (const std::exception& e) {
+      spdlog::warn("clear: {} failed: {}", what, e.what());
+    }
+  }
+
   // ---- The states' actions ----
 
   CellEvent Home() {
@@ -197,7 +217,9 @@ struct CellController::Impl {
     tube_camera = perception::CameraAt(cfg, r.state.X_BaseTcp);
     hw::Image image = Grab();
     const perception::TubeMouth m = perception::LocateTubeMouth(image, tube_camera, cfg.tube);
-    if (observer.tube_located) observer.tube_located(image, m);
+    Notify("the tube's picture", [&] {
+      if (observer.tube_located) observer.tube_located(image, m);
+    });
     if (!m.found) {
       char within[32];
       std::snprintf(within, sizeof within, "%.1f", cfg.tube.mouth_uncertainty_m * 1e3);
@@ -244,7 +266,9 @@ struct CellController::Impl {
                 std::to_string(tube_reference_edges) + " when it was first located";
       change = perception::CompareImages(tube_reference, image, options.change);
     }
-    if (observer.tube_checked) observer.tube_checked(image, m, change, problem.empty());
+    Notify("the tube's picture", [&] {
+      if (observer.tube_checked) observer.tube_checked(image, m, change, problem.empty());
+    });
     if (!problem.empty()) {
       return event::Fault{placement_pending ? problem + " after the last drop" : problem};
     }
@@ -305,8 +329,10 @@ struct CellController::Impl {
     for (const perception::Detection& d : result.detections) queue.push_back({d, 0, false});
     report.hypotheses += static_cast<int>(queue.size());
     planner.SetScene(cloud);
-    if (report.scans == 1 && observer.first_scan)
-      observer.first_scan(cloud, result, reference, home_camera);
+    Notify("the first scan's pictures", [&] {
+      if (report.scans == 1 && observer.first_scan)
+        observer.first_scan(cloud, result, reference, home_camera);
+    });
     Log(std::to_string(queue.size()) + " pellets detected in " +
         std::to_string(static_cast<int>(result.latency_s * 1e3)) + " ms" +
         (queue.empty() ? ": " + result.empty_reason : ""));
@@ -323,7 +349,6 @@ struct CellController::Impl {
       if (GraspPlan* g = std::get_if<GraspPlan>(&plan)) {
         current = i;
         grasp = std::move(*g);
-        if (grasp->tilt_deg > 0) ++report.tilted_grasps;
         return event::GraspPlanned{};
       }
       ++report.grasps_rejected;
@@ -341,31 +366,31 @@ struct CellController::Impl {
 
   CellEvent Pick() {
     Hypothesis& h = queue[current];
-    ++h.attempts;
-    ++report.attempts;
     {
       const perception::Detection& d = h.detection;
       char line[240];
       std::snprintf(line, sizeof line,
                     "pick %d: the %s pellet at X %.1f Y %.1f Z %.1f mm, grasp %s, tilt %.0f deg, "
                     "approach %.0f mm",
-                    report.attempts, std::string(hw::ToString(d.posture)).c_str(),
+                    report.attempts + 1, std::string(hw::ToString(d.posture)).c_str(),
                     d.centre_Base.x() * 1e3, d.centre_Base.y() * 1e3, d.centre_Base.z() * 1e3,
                     hw::FormatKuka(hw::ToKuka(grasp->X_BaseTcp_grasp)).c_str(), grasp->tilt_deg,
                     grasp->approach_m * 1e3);
       Log(line);
     }
     const hw::CommandResult r = Move(hw::PickCommand{grasp->X_BaseTcp_grasp, grasp->approach_m});
+    if (r.status != hw::CommandStatus::kRefused) {
+      ++h.attempts;
+      ++report.attempts;
+      if (grasp->tilt_deg > 0) ++report.tilted_grasps;
+    }
     if (r.status == hw::CommandStatus::kRefused) {
       ++report.pick_refusals;
       h.done = true;
       Log("pick refused: " + r.detail);
       return event::PickRefused{};
     }
-    if (!r.Ok()) {
-      ++report.robot_faults;
-      return RobotFault("pick", r);
-    }
+    if (!r.Ok()) return RobotFault("pick", r);
     if (!r.state.vacuum) {
       ++report.seal_failures;
       if (h.attempts >= options.max_attempts_per_pellet) h.done = true;
@@ -392,11 +417,14 @@ struct CellController::Impl {
   CellEvent Place() {
     // Past the tube's view: the mouth seen again (and the last pellet seen gone into it).
     if (std::optional<event::Fault> f = CheckMouth()) {
-      // The robot may have faulted because the vacuum dropped on the way.
-      const hw::RobotState s = dev.robot.LatestState();
-      if (s.fault && !s.vacuum)
+      // The robot faults at once when the vacuum drops on the way.
+      if (last_move.status == hw::CommandStatus::kFault && last_move.vacuum_lost)
         return LostInTransit("on the way to the tube's view at " +
-                             hw::FormatKuka(hw::ToKuka(s.X_BaseTcp)) + ": " + f->why);
+                             hw::FormatKuka(hw::ToKuka(last_move.state.X_BaseTcp)) + ": " +
+                             last_move.detail);
+      // The switch off at the view, the pellet gone: that, not the mouth, is the news.
+      if (!dev.robot.LatestState().vacuum)
+        return LostInTransit("the vacuum switch was off at the tube's view");
       return *f;
     }
     // The pellet still on the cup (the vacuum switch), whatever the robot made of it.
@@ -411,14 +439,11 @@ struct CellController::Impl {
                           " (the pellet is still on the cup)"};
     }
     const hw::CommandResult r = Move(hw::DropCommand{drop->X_BaseTcp, drop->approach_m});
-    if (r.status == hw::CommandStatus::kFault && !r.state.vacuum) {
+    if (r.status == hw::CommandStatus::kFault && r.vacuum_lost) {
       return LostInTransit("in the drop at " + hw::FormatKuka(hw::ToKuka(r.state.X_BaseTcp)) +
                            ": " + r.detail);
     }
-    if (!r.Ok()) {
-      ++report.robot_faults;
-      return RobotFault("drop", r);
-    }
+    if (!r.Ok()) return RobotFault("drop", r);
     ++report.pellets_removed;
     placement_pending = true;
     const double now = Now();
@@ -512,7 +537,7 @@ struct CellController::Impl {
       const CellEvent e = Perform(state);
       const CellState next = Next(state, e);
       if (const auto* f = std::get_if<event::Fault>(&e)) {
-        report.stop_reason = f->why;
+        report.stop_reason = stop_requested ? "stopped on request (" + f->why + ")" : f->why;
         Log("stopped in " + std::string(ToString(state)) + ": " + f->why);
       } else if (next == CellState::kStopped) {
         report.stop_reason = "event '" + Describe(e) + "' in state " +
@@ -521,7 +546,9 @@ struct CellController::Impl {
       }
       state = next;
       report.total_s = Now() - start_s;
-      if (observer.progress) observer.progress(report, state);
+      Notify("the progress line", [&] {
+        if (observer.progress) observer.progress(report, state);
+      });
     }
     report.cleared = state == CellState::kCleared;
     report.total_s = Now() - start_s;

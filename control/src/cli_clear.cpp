@@ -170,6 +170,12 @@ int Clear(CliContext& ctx, const ClearArgs& a) {
   const double wall_s =
       std::chrono::duration<double>(std::chrono::steady_clock::now() - wall0).count();
   const bool success = r.cleared && in_collector == initial && lost == 0;
+  nlohmann::json pictures = nlohmann::json::array();
+  for (const char* p :
+       {"first_image.png", "first_scan_detections.png", "tube_mouth.png", "tube_last_view.png",
+        "tube_change.png", "final_state.png", "final_overview.png"}) {
+    if (std::filesystem::exists(out / p)) pictures.push_back(p);
+  }
   const double sim_s = cell->world.Time() - sim0;
   const nlohmann::json report = {
       {"cleared", r.cleared},
@@ -222,9 +228,7 @@ int Clear(CliContext& ctx, const ClearArgs& a) {
                                             .norm() *
                                         1e3},
       {"log", r.log},
-      {"pictures",
-       {"first_scan_detections.png", "first_image.png", "tube_mouth.png", "final_state.png",
-        "final_overview.png"}}};
+      {"pictures", pictures}};
   WriteText(out / "report.json", report.dump(2) + "\n");
   char line[300];
   std::snprintf(line, sizeof line,

@@ -587,7 +587,7 @@ std::optional<DropPlan> GraspPlanner::PlanDrop(const GraspPlan& grasp,
           mouth_Base + up * (m.options.drop_clearance_m + m.cfg.pellet.length_m / 2) - R * c_T;
       const hw::Pose X = hw::MakePose(p, R);
       hw::Pose X_above = X;
-      X_above.translation() += approach * up;
+      X_above.translation().z() += approach;  // the drop command approaches along the base z
       std::string w;
       const std::optional<hw::Joints> q_above = m.Reach(X_above, q_near, &w);
       if (!q_above) {
@@ -603,7 +603,7 @@ std::optional<DropPlan> GraspPlanner::PlanDrop(const GraspPlan& grasp,
       if (hit) *hit = "on the way to above the tube: " + *hit;
       for (double s = 0.0; s <= approach + 1e-9 && !hit; s += 2 * m.options.path_step_m) {
         hw::Pose Xs = X;
-        Xs.translation() += s * up;
+        Xs.translation().z() += s;
         hit = m.Collides(Xs, &grasp.X_TcpPellet, nullptr, false, false);
       }
       // After the release, empty, back to the camera home pose.

@@ -175,6 +175,7 @@ bool SimulatedRobot::Cycle(Run& run, const hw::Joints& q) {
     std::string why = "vacuum lost during transport";
     for (const SuctionEvent& e : world_.TakeSuctionEvents())
       if (!e.sealed) why += " (pellet " + std::to_string(e.pellet) + " " + e.reason + ")";
+    run.result.vacuum_lost = true;
     Finish(run, hw::CommandStatus::kFault, why);
     return false;
   }

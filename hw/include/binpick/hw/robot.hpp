@@ -85,6 +85,9 @@ struct CommandResult {
   // to assemble are those stamped inside it.
   Timestamp acknowledged{};
   Timestamp done{};
+  /// The fault was the vacuum dropping while a pellet was carried (not a collision): the PC may
+  /// acknowledge it once it has dealt with the pellet.
+  bool vacuum_lost = false;
   bool Ok() const { return status == CommandStatus::kDone; }
 };
 
