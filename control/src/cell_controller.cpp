@@ -138,7 +138,6 @@ struct CellController::Impl {
   bool placement_pending = false;  // a pellet dropped, the mouth not yet seen clear since
   int scans_without_pick = 0;
   bool picked_since_scan = false;
-  double last_placed_s = 0.0;
   double start_s = 0.0;
 
   Impl(const hw::CellConfig& c, CellDevices d, ClearOptions o, ClearObserver obs)
@@ -446,9 +445,6 @@ struct CellController::Impl {
     if (!r.Ok()) return RobotFault("drop", r);
     ++report.pellets_removed;
     placement_pending = true;
-    const double now = Now();
-    report.cycle_s.push_back(now - last_placed_s);
-    last_placed_s = now;
     return event::Placed{};
   }
 
@@ -526,7 +522,6 @@ struct CellController::Impl {
 
   ClearReport Run() {
     start_s = Now();
-    last_placed_s = start_s;
     CellState state = CellState::kHome;
     while (state != CellState::kCleared && state != CellState::kStopped) {
       if (stop_requested) {

@@ -154,7 +154,7 @@ int EvalPerception(CliContext& ctx, const EvalOptions& o) {
     }
     twin::CellWorld world = MakePile(cfg, pile, ctx.err);
     const TwinScan scan = RunTwinScan(cfg, world, {0.0, pile.seed}, nullptr);
-    const perception::DetectResult r = perception::Detect(scan.cloud, cfg.boat, cfg.pellet);
+    const perception::DetectResult r = perception::Detect(scan.sweep.cloud, cfg.boat, cfg.pellet);
     latencies_ms.push_back(r.latency_s * 1e3);
     const std::vector<twin::PelletTruth> truth = world.Truth();
     std::vector<bool> claimed(truth.size(), false);

@@ -71,12 +71,12 @@ int Scan(CliContext& ctx, const ScanOptions& o) {
   ctx.err << "pile of " << o.pellets << " settled in " << world.SettleTime() << " s simulated\n";
 
   const TwinScan scan = RunTwinScan(cfg, world, {o.latency_ms, o.seed}, &ctx.err);
-  const std::vector<hw::Profile>& profiles = scan.profiles;
+  const std::vector<hw::Profile>& profiles = scan.sweep.profiles;
   const std::vector<hw::ScanCommand>& plan = scan.plan;
-  const auto& windows = scan.windows;
-  const hw::PoseHistory& poses = scan.poses;
-  const perception::Cloud& cloud = scan.cloud;
-  const perception::AssemblyStats& stats = scan.stats;
+  const auto& windows = scan.sweep.windows;
+  const hw::PoseHistory& poses = scan.sweep.poses;
+  const perception::Cloud& cloud = scan.sweep.cloud;
+  const perception::AssemblyStats& stats = scan.sweep.stats;
   const hw::Image& image = scan.image;
   const hw::KukaPose camera_pose = hw::ToKuka(scan.X_BaseCamera);
   const int lanes = static_cast<int>(plan.size());
@@ -126,7 +126,7 @@ int Scan(CliContext& ctx, const ScanOptions& o) {
          std::chrono::duration<double, std::milli>(cfg.calibration.scanner_time_offset).count()}}},
       {"lanes", lanes_json},
       {"profiles", profiles.size()},
-      {"profiles_lost", scan.lost_profiles},
+      {"profiles_lost", scan.sweep.lost_profiles},
       {"profiles_assembled", stats.profiles_used},
       {"profiles_without_pose", stats.profiles_without_pose},
       {"profiles_out_of_order", stats.profiles_out_of_order},
@@ -149,8 +149,8 @@ int Scan(CliContext& ctx, const ScanOptions& o) {
       "wall\n",
       o.pellets, static_cast<unsigned long long>(o.seed), lanes, profiles.size(),
       stats.profiles_used, stats.profiles_without_pose,
-      static_cast<unsigned long long>(scan.lost_profiles), cloud.Size(), poses.Size(), world.Time(),
-      wall_s);
+      static_cast<unsigned long long>(scan.sweep.lost_profiles), cloud.Size(), poses.Size(),
+      world.Time(), wall_s);
   ctx.out << line << "wrote " << (out / "image.png").string() << ", profiles.bin, poses.csv, "
           << "cloud.ply, cloud.pcd, heightmap.png, ground_truth.json, scan.json\n";
   return kExitOk;

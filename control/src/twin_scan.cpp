@@ -41,18 +41,12 @@ TwinScan RunTwinScan(const hw::CellConfig& cfg, twin::CellWorld& world, const Tw
   // The sweep: every lane a scan command; the profiles of each lane's linear part are assembled.
   scan.scanner = scanner.Info();
   scan.plan = DefaultBoatScan(cfg, scan.scanner);
-  BoatScan sweep = ScanBoat(
+  scan.sweep = ScanBoat(
       robot, scanner, cfg, scan.plan, timeout, [&](int lane, int lanes, std::size_t profiles) {
         if (err)
           *err << "lane " << lane << "/" << lanes << " swept, " << profiles << " profiles\n"
                << std::flush;
       });
-  scan.profiles = std::move(sweep.profiles);
-  scan.windows = std::move(sweep.windows);
-  scan.poses = std::move(sweep.poses);
-  scan.cloud = std::move(sweep.cloud);
-  scan.stats = sweep.stats;
-  scan.lost_profiles = sweep.lost_profiles;
   for (hw::Device* d : std::initializer_list<hw::Device*>{&camera, &scanner, &robot}) {
     d->Deactivate();
     d->Cleanup();

@@ -8,6 +8,7 @@
 #include <utility>
 #include <vector>
 
+#include <binpick/control/boat_scan.hpp>
 #include <binpick/hw/camera.hpp>
 #include <binpick/hw/cell_config.hpp>
 #include <binpick/hw/robot.hpp>
@@ -26,12 +27,7 @@ struct TwinScan {
   hw::Image image;
   hw::Pose X_BaseCamera = hw::Pose::Identity();  // where the camera was for it
   std::vector<hw::ScanCommand> plan;             // the lanes
-  std::vector<hw::Profile> profiles;
-  std::vector<std::pair<hw::Timestamp, hw::Timestamp>> windows;  // each lane's sweep
-  hw::PoseHistory poses{0, std::chrono::milliseconds(100)};
-  perception::Cloud cloud;
-  perception::AssemblyStats stats;
-  std::uint64_t lost_profiles = 0;
+  BoatScan sweep;                                // profiles, poses, windows, cloud
   hw::ScannerInfo scanner;
 };
 

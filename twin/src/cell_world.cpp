@@ -488,18 +488,13 @@ void CellWorld::Impl::UpdateSleep(bool check_rest) {
   // each check.
   std::vector<Eigen::Vector3d> moving;
   std::vector<double> moving_reach;
-  const double collector_top_z =
-      (config.tube.X_BaseTube * Eigen::Vector3d(0, 0, -config.tube.length_m - kCollectorGap)).z();
   if (check_rest) {
     for (std::size_t i = 0; i < pellets.size(); ++i) {
       Pellet& p = pellets[i];
       if (p.asleep) continue;
       const double speed = Speed(p);
-      // Below the tube's end (in the collector) a pellet still spinning on its end counts as
-      // calm: it is out of the boat for good, and torsional friction takes seconds to stop it.
-      const bool below_tube = Centre(p).z() < collector_top_z;
-      const bool calm = speed < physics.sleep_speed_mps && (Spin(p) < 0.2 || below_tube) &&
-                        static_cast<int>(i) != held;
+      const bool calm =
+          speed < physics.sleep_speed_mps && Spin(p) < 0.2 && static_cast<int>(i) != held;
       if (speed >= physics.wake_speed_mps || static_cast<int>(i) == held) {
         moving.push_back(Centre(p));
         // A fast pellet (one falling into the collector) covers ground between two checks: it
@@ -510,7 +505,8 @@ void CellWorld::Impl::UpdateSleep(bool check_rest) {
     }
   }
   // What has fallen out of the tube's lower end into the collector is caught there: it leaves the
-  // simulation at once (a falling pellet would otherwise bounce off the pile below it).
+  // simulation at once, touching nothing again, so that a filling collector neither costs time
+  // nor throws back what falls onto it.
   const Eigen::Vector3d tube_end =
       config.tube.X_BaseTube * Eigen::Vector3d(0, 0, -config.tube.length_m - kCollectorGap - 0.015);
   for (Pellet& p : pellets) {
@@ -539,13 +535,6 @@ void CellWorld::Impl::UpdateSleep(bool check_rest) {
       if (wake) Wake(p);
     } else if (!robot_near) {
       Sleep(p);
-      // At rest in the collector it is placed for good: it leaves the simulation (touches
-      // nothing; the next pellet down the tube falls through to the collector's floor) so that
-      // a filling collector neither costs time nor is shaken by what falls in.
-      if (c.z() < collector_top_z) {
-        p.retired = true;
-        SetCategory(p, 0, 0);
-      }
     }
   }
 }

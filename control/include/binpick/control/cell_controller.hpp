@@ -126,7 +126,6 @@ struct ClearReport {
   double total_s = 0.0;
   double tube_offset_m = 0.0;  // of the located mouth from the nominal, horizontal
   Eigen::Vector3d tube_mouth_Base = Eigen::Vector3d::Zero();
-  std::vector<double> cycle_s;   // per pellet placed: cell-clock time since the previous one
   std::vector<std::string> log;  // one line per event of note
 };
 

@@ -57,11 +57,6 @@ struct DropPlan {
   hw::Joints q = hw::Joints::Zero();
 };
 
-/// The camera pose above the tube: the camera at `height_m` above the mouth, looking down.
-struct TubeView {
-  hw::Pose X_BaseTcp = hw::Pose::Identity();
-};
-
 class GraspPlanner {
  public:
   GraspPlanner(const hw::CellConfig& config, GraspOptions options = {});
