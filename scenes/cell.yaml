@@ -47,6 +47,9 @@ camera:
     packet_size_bytes: 1500      # GevSCPSPacketSize; 9000 with jumbo frames
     inter_packet_delay_ticks: 0  # GevSCPD
     timeout_ms: 2000
+    line_trigger_source: Line1   # with trigger: line
+    buffers: 4                   # stream buffers in the pool
+    frame_retries: 2             # frames with missing packets retried before a grab fails
 
 scanner:
   backend: twin                  # twin | scancontrol

@@ -7,6 +7,7 @@ add_executable(binpick_unit_tests
   hw/kr5_test.cpp
   hw/pose_history_test.cpp
   hw/pose_test.cpp
+  hw/scancontrol_test.cpp
   control/cell_controller_test.cpp
   control/cli_test.cpp
   control/grasp_planner_test.cpp

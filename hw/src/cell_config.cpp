@@ -460,6 +460,9 @@ void ReadCamera(Section s, CameraConfig& camera) {
   basler.Int("packet_size_bytes", camera.basler.packet_size_bytes, Between(576, 16000));
   basler.Int("inter_packet_delay_ticks", camera.basler.inter_packet_delay_ticks, Between(0, 1e9));
   basler.Duration("timeout_ms", camera.basler.timeout, 1e-3, Between(1, 60000));
+  basler.String("line_trigger_source", camera.basler.line_trigger_source);
+  basler.Int("buffers", camera.basler.buffers, Between(2, 64));
+  basler.Int("frame_retries", camera.basler.frame_retries, Between(0, 10));
   basler.Finish();
   s.Finish();
 }

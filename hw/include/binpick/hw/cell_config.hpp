@@ -64,11 +64,14 @@ struct CameraIntrinsics {
 };
 
 struct BaslerConfig {
-  std::string address;                      // IPv4 address of the camera; empty: open by serial
-  std::string serial;                       // empty: any (only when address is set)
-  int packet_size_bytes = 1500;             // GevSCPSPacketSize (jumbo frames: up to 9000)
-  int inter_packet_delay_ticks = 0;         // GevSCPD
-  std::chrono::milliseconds timeout{2000};  // longest wait for a frame
+  std::string address;                        // IPv4 address of the camera; empty: open by serial
+  std::string serial;                         // empty: any (only when address is set)
+  int packet_size_bytes = 1500;               // GevSCPSPacketSize (jumbo frames: up to 9000)
+  int inter_packet_delay_ticks = 0;           // GevSCPD
+  std::chrono::milliseconds timeout{2000};    // longest wait for a frame
+  std::string line_trigger_source = "Line1";  // the input a line trigger comes on
+  int buffers = 4;                            // stream buffers in the pool
+  int frame_retries = 2;  // frames with missing packets retried before Grab fails
 };
 
 struct CameraConfig {

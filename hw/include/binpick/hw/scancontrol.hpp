@@ -1,0 +1,213 @@
+// The Micro-Epsilon scanCONTROL driver: binpick's own decoder of the sensor's raw profiles, the
+// mapping of the sensor's rolling clock onto the cell clock, and a hw::ProfileScanner built on a
+// transport that delivers raw profile buffers.
+//
+// The transport on the cell is the vendor's Linux SDK (libllt/libmescan), which the site
+// installs; binpick links it only when built with BINPICK_WITH_SCANCONTROL_SDK
+// (scancontrol_sdk.cpp). Everything that interprets the bytes lives here, so it is tested on
+// buffers built from the documented layout without the SDK or a sensor.
+#pragma once
+
+#include <condition_variable>
+#include <cstddef>
+#include <cstdint>
+#include <deque>
+#include <functional>
+#include <memory>
+#include <mutex>
+#include <optional>
+#include <span>
+#include <string>
+#include <vector>
+
+#include <binpick/hw/cell_config.hpp>
+#include <binpick/hw/profile_scanner.hpp>
+#include <binpick/hw/time.hpp>
+
+namespace binpick::hw {
+
+/// The raw profile format ("PROFILE", the full set; REFERENCE.md): 64 bytes per point, four
+/// reflections of 16 bytes each, big-endian. The last 16 bytes of a profile (the fourth reflection
+/// of its last point) carry the profile's timestamp block instead.
+///
+/// Within one reflection, as this driver reads it:
+///   bytes 0..3   u32: reflection width (bits 31..22), maximum intensity (21..12), threshold
+///   (11..0) bytes 4..5   u16: row16, the position along the line: x_mm = (row16 - 32768) * k
+///   bytes 6..7   u16: cog16, the centre of gravity along z: z_mm = (cog16 - 32768) * k + z0;
+///                     cog16 = 0 means no reflection
+///   bytes 8..15  two u32 moments (not used)
+/// The timestamp block:
+///   bytes 0..3   u32: the profile counter in bits 23..0
+///   bytes 4..7   u32: shutter open, bytes 8..11 u32: shutter close, both in the 1394 cycle-time
+///                format on a 128 s rolling clock: seconds (bits 31..25), cycles of 125 us
+///                (24..12, below 8000), offset in 1/3072 of a cycle (11..0, below 3072)
+///   bytes 12..15 reserved
+/// The field order inside a reflection and inside the block is the part of this layout to check at
+/// commissioning (`binpick scanner grab` over a flat plate at a measured distance, README.md);
+/// every offset is in ScanControlLayout and nowhere else.
+struct ScanControlLayout {
+  static constexpr std::size_t kBytesPerPoint = 64;
+  static constexpr std::size_t kBytesPerReflection = 16;
+  static constexpr int kReflections = 4;
+  static constexpr std::size_t kTimestampBytes = 16;
+  static constexpr std::size_t kPackedWidthMaxThreshold = 0;  // u32
+  static constexpr std::size_t kRow = 4;                      // u16
+  static constexpr std::size_t kCog = 6;                      // u16
+  static constexpr std::size_t kStampCounter = 0;             // u32, low 24 bits
+  static constexpr std::size_t kStampShutterOpen = 4;         // u32 cycle time
+  static constexpr std::size_t kStampShutterClose = 8;        // u32 cycle time
+  static constexpr std::uint32_t kCounterModulus = 1u << 24;
+  static constexpr double kClockPeriod_s = 128.0;  // the rolling clock wraps after this
+};
+
+/// One raw profile decoded: points in the scanner frame (m), the counter and the shutter times on
+/// the sensor's rolling clock (s in [0, 128)).
+struct DecodedProfile {
+  std::vector<ProfilePoint> points;
+  std::uint32_t counter = 0;
+  double shutter_open_s = 0.0;
+  double shutter_close_s = 0.0;
+  int valid_points = 0;
+  /// The middle of the exposure on the rolling clock; the open/close pair may straddle a wrap.
+  double ExposureMiddle_s() const;
+};
+
+/// Decodes one raw profile of `points_per_profile` points (160, 320, 640 or 1280) with the model's
+/// calibration (scale k, offset z0 of KnownScannerModels()), taking reflection `reflection`
+/// (0 = the first) of each point. Throws DeviceError naming what is wrong: a buffer of the wrong
+/// size (truncated or padded, with both sizes), an unsupported point count, a malformed timestamp.
+DecodedProfile DecodeScanControlProfile(std::span<const std::uint8_t> raw, int points_per_profile,
+                                        const ScannerModelInfo& model, int reflection = 0);
+
+/// Seconds on the 128 s rolling clock from a 1394 cycle-time word; nullopt when the cycle count
+/// or offset is out of its range (the word is not a timestamp).
+std::optional<double> DecodeCycleTime(std::uint32_t word);
+
+/// Maps the sensor's 128 s rolling clock onto the cell clock.
+///
+/// Each profile arrives after its exposure by a latency that is never negative and is at its
+/// least when nothing delays it; so the offset between the clocks is estimated as the lowest
+/// (arrival - sensor time) seen, allowed to creep upward by `drift` (the two oscillators drift
+/// apart) so that an early minimum does not hold forever. The wrap every 128 s is unwound. The
+/// mapped stamps are late by the least transfer latency; the calibrated scanner time offset
+/// (calibration.scanner_time_offset) takes up that constant.
+class SensorClockMapper {
+ public:
+  explicit SensorClockMapper(double drift = 1e-4) : drift_(drift) {}
+  /// The cell-clock time of sensor time `sensor_s` (in [0, 128)) of a profile that arrived at
+  /// `arrival`. Calls must come in arrival order.
+  Timestamp Map(double sensor_s, Timestamp arrival);
+  void Reset() { started_ = false; }
+  int Wraps() const { return wraps_; }
+
+ private:
+  double drift_;
+  bool started_ = false;
+  double last_raw_s_ = 0.0;
+  int wraps_ = 0;
+  double offset_s_ = 0.0;  // cell clock minus unwrapped sensor clock
+  double last_arrival_s_ = 0.0;
+};
+
+/// What the transport reports of the connected sensor.
+struct ScanControlIdentity {
+  std::string model;  // as the sensor names itself, e.g. "scanCONTROL2900-50"
+  std::string serial;
+  std::string address;
+};
+
+struct ScanControlSettings {
+  int points_per_profile = 1280;
+  double profile_rate_hz = 200.0;
+  std::chrono::microseconds exposure{1000};
+};
+
+/// Where raw profiles come from: the vendor SDK on the cell, a fake in tests. Sinks are called from
+/// the transport's own thread; `lost` at most once per Start().
+class ScanControlTransport {
+ public:
+  using ProfileSink = std::function<void(std::span<const std::uint8_t> raw)>;
+  using LostSink = std::function<void(const std::string& why)>;
+  virtual ~ScanControlTransport() = default;
+  /// The sensors the transport can see (address or interface names).
+  virtual std::vector<std::string> Discover() = 0;
+  /// Connects to the sensor at `config.address` (empty: the first found) and checks its serial.
+  /// Throws DeviceError naming the address and what failed.
+  virtual ScanControlIdentity Connect(const ScanControlConfig& config) = 0;
+  virtual void Apply(const ScanControlSettings& settings) = 0;
+  virtual void Start(ProfileSink profile, LostSink lost) = 0;
+  virtual void Stop() = 0;
+  virtual void Disconnect() = 0;
+};
+
+/// The transport over the vendor's SDK, or, in a build without BINPICK_WITH_SCANCONTROL_SDK, one
+/// whose Connect() throws DeviceError saying how to build with it.
+std::unique_ptr<ScanControlTransport> MakeScanControlSdkTransport();
+bool ScanControlSdkAvailable();
+
+/// The nominal measuring range and line widths of the known models (REFERENCE.md; uncertain
+/// values are marked there and in the source).
+struct ScanControlGeometry {
+  double range_min_m = 0.0;
+  double range_max_m = 0.0;
+  double line_width_near_m = 0.0;
+  double line_width_far_m = 0.0;
+};
+ScanControlGeometry GeometryOf(const ScannerModelInfo& model);
+
+/// hw::ProfileScanner over a ScanControlTransport.
+///
+/// Configure connects and checks that the sensor is the configured model (its calibration
+/// constants decide every millimetre) and serial, then applies rate, resolution and exposure.
+/// Profiles are decoded on the transport's thread into a bounded buffer (10 s of profiles); an
+/// overflow drops the oldest and counts them lost, as do gaps in the profile counter. Read throws
+/// DeviceError when the transport reported the connection lost, or when no profile has come for
+/// `silence` while acquiring; a buffer that does not decode is counted, logged and skipped.
+class ScanControlScanner final : public ProfileScanner {
+ public:
+  ScanControlScanner(std::string name, ScannerConfig config,
+                     std::unique_ptr<ScanControlTransport> transport,
+                     std::shared_ptr<const Clock> clock);
+  ~ScanControlScanner() override;
+
+  void StartAcquisition() override;
+  std::vector<Profile> Read(std::size_t max_profiles, std::chrono::milliseconds timeout) override;
+  void StopAcquisition() override;
+  ScannerInfo Info() const override;
+  AcquisitionStats Stats() const override;
+  /// Buffers that did not decode (wrong size, malformed timestamp).
+  std::uint64_t RejectedBuffers() const;
+  /// The longest the sensor may stay silent while acquiring before Read reports it lost.
+  std::chrono::milliseconds Silence() const { return silence_; }
+
+ protected:
+  void OnConfigure() override;
+  void OnActivate() override {}
+  void OnDeactivate() override;
+  void OnCleanup() override;
+
+ private:
+  void OnRaw(std::span<const std::uint8_t> raw);
+  void OnLost(const std::string& why);
+
+  ScannerConfig config_;
+  ScannerModelInfo model_;
+  std::unique_ptr<ScanControlTransport> transport_;
+  std::shared_ptr<const Clock> clock_;
+  std::chrono::milliseconds silence_{1000};
+  ScanControlIdentity identity_;
+
+  mutable std::mutex mutex_;
+  std::condition_variable arrived_;
+  std::deque<Profile> buffer_;
+  std::size_t capacity_ = 0;
+  bool acquiring_ = false;
+  std::optional<std::string> lost_;
+  Timestamp last_arrival_{};
+  std::optional<std::uint32_t> last_counter_;
+  SensorClockMapper mapper_;
+  AcquisitionStats stats_;
+  std::uint64_t rejected_ = 0;
+};
+
+}  // namespace binpick::hw

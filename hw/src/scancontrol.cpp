@@ -1,0 +1,335 @@
+#include <algorithm>
+#include <cmath>
+#include <string>
+
+#include <spdlog/spdlog.h>
+
+#include <binpick/hw/errors.hpp>
+#include <binpick/hw/scancontrol.hpp>
+
+namespace binpick::hw {
+
+namespace {
+
+using L = ScanControlLayout;
+
+std::uint16_t Be16(const std::uint8_t* p) {
+  return static_cast<std::uint16_t>((static_cast<unsigned>(p[0]) << 8) | p[1]);
+}
+std::uint32_t Be32(const std::uint8_t* p) {
+  return (static_cast<std::uint32_t>(p[0]) << 24) | (static_cast<std::uint32_t>(p[1]) << 16) |
+         (static_cast<std::uint32_t>(p[2]) << 8) | p[3];
+}
+
+bool SupportedPointCount(int n) { return n == 160 || n == 320 || n == 640 || n == 1280; }
+
+std::string Hex(std::uint32_t v) {
+  char text[16];
+  std::snprintf(text, sizeof text, "0x%08x", v);
+  return text;
+}
+
+}  // namespace
+
+double DecodedProfile::ExposureMiddle_s() const {
+  double close = shutter_close_s;
+  if (close < shutter_open_s) close += L::kClockPeriod_s;  // the exposure straddles a wrap
+  return std::fmod(0.5 * (shutter_open_s + close), L::kClockPeriod_s);
+}
+
+std::optional<double> DecodeCycleTime(std::uint32_t word) {
+  const std::uint32_t seconds = word >> 25;
+  const std::uint32_t cycles = (word >> 12) & 0x1fffu;
+  const std::uint32_t offset = word & 0xfffu;
+  if (cycles >= 8000 || offset >= 3072) return std::nullopt;
+  return seconds + cycles / 8000.0 + offset / (8000.0 * 3072.0);
+}
+
+DecodedProfile DecodeScanControlProfile(std::span<const std::uint8_t> raw, int points_per_profile,
+                                        const ScannerModelInfo& model, int reflection) {
+  if (!SupportedPointCount(points_per_profile)) {
+    throw DeviceError("scanCONTROL profile: " + std::to_string(points_per_profile) +
+                      " points per profile is not a sensor resolution (160, 320, 640 or 1280)");
+  }
+  if (reflection < 0 || reflection >= L::kReflections) {
+    throw DeviceError("scanCONTROL profile: reflection " + std::to_string(reflection) +
+                      " does not exist (0 to 3)");
+  }
+  const std::size_t expected = static_cast<std::size_t>(points_per_profile) * L::kBytesPerPoint;
+  if (raw.size() != expected) {
+    throw DeviceError("scanCONTROL profile: " + std::to_string(raw.size()) + " bytes, expected " +
+                      std::to_string(expected) + " (" + std::to_string(points_per_profile) +
+                      " points of 64 bytes)" + (raw.size() < expected ? ": truncated" : ""));
+  }
+  DecodedProfile out;
+  const std::uint8_t* stamp = raw.data() + raw.size() - L::kTimestampBytes;
+  out.counter = Be32(stamp + L::kStampCounter) & (L::kCounterModulus - 1);
+  const std::uint32_t open_word = Be32(stamp + L::kStampShutterOpen);
+  const std::uint32_t close_word = Be32(stamp + L::kStampShutterClose);
+  const std::optional<double> open = DecodeCycleTime(open_word);
+  const std::optional<double> close = DecodeCycleTime(close_word);
+  if (!open || !close) {
+    throw DeviceError("scanCONTROL profile " + std::to_string(out.counter) + ": shutter " +
+                      (open ? "close" : "open") + " time " + Hex(open ? close_word : open_word) +
+                      " is not a cycle time (cycles must be below 8000, offset below 3072)");
+  }
+  out.shutter_open_s = *open;
+  out.shutter_close_s = *close;
+
+  const double k_m = model.scale_m;
+  out.points.resize(static_cast<std::size_t>(points_per_profile));
+  for (int i = 0; i < points_per_profile; ++i) {
+    ProfilePoint& point = out.points[static_cast<std::size_t>(i)];
+    // The last point's fourth reflection is the timestamp block.
+    if (i == points_per_profile - 1 && reflection == L::kReflections - 1) continue;
+    const std::uint8_t* r = raw.data() + static_cast<std::size_t>(i) * L::kBytesPerPoint +
+                            static_cast<std::size_t>(reflection) * L::kBytesPerReflection;
+    const std::uint16_t cog = Be16(r + L::kCog);
+    if (cog == 0) continue;  // no reflection
+    const std::uint16_t row = Be16(r + L::kRow);
+    const std::uint32_t packed = Be32(r + L::kPackedWidthMaxThreshold);
+    point.x_m = static_cast<float>((static_cast<double>(row) - 32768.0) * k_m);
+    point.z_m = static_cast<float>((static_cast<double>(cog) - 32768.0) * k_m + model.z_offset_m);
+    point.intensity = static_cast<std::uint16_t>((packed >> 12) & 0x3ffu);
+    ++out.valid_points;
+  }
+  return out;
+}
+
+Timestamp SensorClockMapper::Map(double sensor_s, Timestamp arrival) {
+  const double arrival_s = ToSeconds(arrival);
+  if (!started_) {
+    started_ = true;
+    wraps_ = 0;
+    last_raw_s_ = sensor_s;
+    offset_s_ = arrival_s - sensor_s;
+    last_arrival_s_ = arrival_s;
+    return arrival;
+  }
+  // A step back by more than half the period is a wrap; a small one is jitter in the order of
+  // exposures and is left as it is.
+  if (sensor_s < last_raw_s_ - 0.5 * ScanControlLayout::kClockPeriod_s) ++wraps_;
+  last_raw_s_ = sensor_s;
+  const double unwrapped = sensor_s + wraps_ * ScanControlLayout::kClockPeriod_s;
+  const double dt = std::max(0.0, arrival_s - last_arrival_s_);
+  last_arrival_s_ = arrival_s;
+  offset_s_ = std::min(offset_s_ + drift_ * dt, arrival_s - unwrapped);
+  return FromSeconds(unwrapped + offset_s_);
+}
+
+ScanControlGeometry GeometryOf(const ScannerModelInfo& model) {
+  // 2900-50: z about 70-120 mm, line about 42-58 mm long (REFERENCE.md, the widths uncertain).
+  // 2900-100: not in REFERENCE.md; scaled from the 2900-50 by the ratio of the calibration
+  // scales around its z0 of 250 mm (uncertain: check against the sensor's datasheet).
+  if (model.name == "scanCONTROL2900-50") return {0.070, 0.120, 0.042, 0.058};
+  if (model.name == "scanCONTROL2900-100") return {0.1875, 0.3125, 0.105, 0.145};
+  throw DeviceError("scanCONTROL: no measuring range known for model '" + model.name + "'");
+}
+
+// ---- ScanControlScanner ------------------------------------------------------------------------
+
+ScanControlScanner::ScanControlScanner(std::string name, ScannerConfig config,
+                                       std::unique_ptr<ScanControlTransport> transport,
+                                       std::shared_ptr<const Clock> clock)
+    : ProfileScanner(std::move(name)),
+      config_(std::move(config)),
+      transport_(std::move(transport)),
+      clock_(std::move(clock)) {
+  // Twenty profile periods, and never less than a second: a sweep pauses for nothing shorter.
+  silence_ = std::chrono::milliseconds(
+      std::max<long>(1000, std::lround(20000.0 / std::max(config_.profile_rate_hz, 1.0))));
+  capacity_ = static_cast<std::size_t>(std::max(100.0, 10.0 * config_.profile_rate_hz));
+}
+
+ScanControlScanner::~ScanControlScanner() { ShutdownNoThrow(); }
+
+void ScanControlScanner::OnConfigure() {
+  const auto& models = KnownScannerModels();
+  const auto it = std::find_if(models.begin(), models.end(),
+                               [&](const ScannerModelInfo& m) { return m.name == config_.model; });
+  if (it == models.end()) {
+    throw DeviceError(Name() + ": scanner.model '" + config_.model + "' is not a model binpick " +
+                      "can decode");
+  }
+  model_ = *it;
+  if (!SupportedPointCount(config_.points_per_profile)) {
+    throw DeviceError(Name() + ": scanner.points_per_profile " +
+                      std::to_string(config_.points_per_profile) +
+                      " is not a sensor resolution (160, 320, 640 or 1280)");
+  }
+  identity_ = transport_->Connect(config_.scancontrol);
+  try {
+    // The calibration constants are the model's: a 2900-100 decoded as a 2900-50 would be wrong
+    // by a factor of 2.5 in every coordinate.
+    if (identity_.model.find(config_.model.substr(std::string("scanCONTROL").size())) ==
+        std::string::npos) {
+      throw DeviceError(Name() + ": the sensor at " + identity_.address + " is a " +
+                        identity_.model + ", but scanner.model is " + config_.model);
+    }
+    if (!config_.scancontrol.serial.empty() && identity_.serial != config_.scancontrol.serial) {
+      throw DeviceError(Name() + ": the sensor at " + identity_.address + " has serial " +
+                        identity_.serial + ", scanner.scancontrol.serial is " +
+                        config_.scancontrol.serial);
+    }
+    transport_->Apply({config_.points_per_profile, config_.profile_rate_hz, config_.exposure});
+  } catch (...) {
+    transport_->Disconnect();
+    throw;
+  }
+  spdlog::info("{}: {} serial {} at {}, {} points at {} Hz, exposure {} us", Name(),
+               identity_.model, identity_.serial, identity_.address, config_.points_per_profile,
+               config_.profile_rate_hz, config_.exposure.count());
+}
+
+void ScanControlScanner::OnDeactivate() {
+  if (acquiring_) StopAcquisition();
+}
+
+void ScanControlScanner::OnCleanup() {
+  transport_->Disconnect();
+  const AcquisitionStats s = Stats();
+  spdlog::info("{}: disconnected; {} profiles delivered, {} lost, {} buffers rejected", Name(),
+               s.profiles, s.lost_profiles, RejectedBuffers());
+}
+
+void ScanControlScanner::StartAcquisition() {
+  RequireActive("StartAcquisition");
+  {
+    std::lock_guard lock(mutex_);
+    if (lost_) throw DeviceError(Name() + ": " + *lost_ + "; clean up and configure again");
+    if (acquiring_) return;
+    acquiring_ = true;
+    last_counter_.reset();
+    mapper_.Reset();
+    last_arrival_ = clock_->Now();  // the silence is counted from the start
+  }
+  try {
+    transport_->Start([this](std::span<const std::uint8_t> raw) { OnRaw(raw); },
+                      [this](const std::string& why) { OnLost(why); });
+  } catch (...) {
+    std::lock_guard lock(mutex_);
+    acquiring_ = false;
+    throw;
+  }
+}
+
+void ScanControlScanner::StopAcquisition() {
+  {
+    std::lock_guard lock(mutex_);
+    if (!acquiring_) return;
+    acquiring_ = false;
+  }
+  transport_->Stop();
+}
+
+void ScanControlScanner::OnRaw(std::span<const std::uint8_t> raw) {
+  const Timestamp arrival = clock_->Now();
+  DecodedProfile decoded;
+  try {
+    decoded = DecodeScanControlProfile(raw, config_.points_per_profile, model_);
+  } catch (const DeviceError& e) {
+    std::uint64_t rejected = 0;
+    {
+      std::lock_guard lock(mutex_);
+      rejected = ++rejected_;
+    }
+    // The first few in full, then one in a hundred: a sensor in the wrong mode rejects them all.
+    if (rejected <= 3 || rejected % 100 == 0) {
+      spdlog::warn("{}: buffer {} rejected: {}", Name(), rejected, e.what());
+    }
+    return;
+  }
+  std::lock_guard lock(mutex_);
+  if (!acquiring_) return;
+  last_arrival_ = arrival;
+  if (last_counter_) {
+    const std::uint32_t gap =
+        (decoded.counter - *last_counter_ - 1) & (ScanControlLayout::kCounterModulus - 1);
+    // A counter that went backwards by a little is a duplicate or a restart, not 16 million
+    // lost profiles.
+    if (gap < ScanControlLayout::kCounterModulus / 2) stats_.lost_profiles += gap;
+  }
+  last_counter_ = decoded.counter;
+  Profile p;
+  p.counter = decoded.counter;
+  p.stamp = mapper_.Map(decoded.ExposureMiddle_s(), arrival);
+  p.points = std::move(decoded.points);
+  if (buffer_.size() >= capacity_) {
+    buffer_.pop_front();
+    ++stats_.lost_profiles;
+  }
+  buffer_.push_back(std::move(p));
+  ++stats_.profiles;
+  arrived_.notify_one();
+}
+
+void ScanControlScanner::OnLost(const std::string& why) {
+  std::lock_guard lock(mutex_);
+  if (!lost_) lost_ = "connection to the sensor lost: " + why;
+  spdlog::error("{}: {}", Name(), *lost_);
+  arrived_.notify_all();
+}
+
+std::vector<Profile> ScanControlScanner::Read(std::size_t max_profiles,
+                                              std::chrono::milliseconds timeout) {
+  RequireActive("Read");
+  std::unique_lock lock(mutex_);
+  const auto have = [&] { return !buffer_.empty() || lost_.has_value(); };
+  if (!have()) {
+    // The wait is on the host clock; the silence below is measured on the cell clock (the same
+    // clock on the cell; a test drives its own).
+    arrived_.wait_for(lock, timeout, have);
+  }
+  if (buffer_.empty()) {
+    if (lost_) throw DeviceError(Name() + ": " + *lost_);
+    if (acquiring_) {
+      const Timestamp quiet = clock_->Now() - last_arrival_;
+      if (quiet > silence_) {
+        char text[200];
+        std::snprintf(text, sizeof text,
+                      ": no profile for %.1f s while acquiring at %.0f Hz: the sensor stopped "
+                      "sending (cable, power, or another host took control)",
+                      ToSeconds(quiet), config_.profile_rate_hz);
+        throw DeviceError(Name() + text);
+      }
+    }
+    return {};
+  }
+  std::vector<Profile> out;
+  const std::size_t n = std::min(max_profiles, buffer_.size());
+  out.reserve(n);
+  for (std::size_t i = 0; i < n; ++i) {
+    out.push_back(std::move(buffer_.front()));
+    buffer_.pop_front();
+  }
+  return out;
+}
+
+ScannerInfo ScanControlScanner::Info() const {
+  if (State() == LifecycleState::kUnconfigured) {
+    throw LifecycleError(Name() + ": Info needs the scanner configured");
+  }
+  const ScanControlGeometry g = GeometryOf(model_);
+  ScannerInfo info;
+  info.model = identity_.model;
+  info.serial = identity_.serial;
+  info.points_per_profile = config_.points_per_profile;
+  info.profile_rate_hz = config_.profile_rate_hz;
+  info.range_min_m = g.range_min_m;
+  info.range_max_m = g.range_max_m;
+  info.line_width_near_m = g.line_width_near_m;
+  info.line_width_far_m = g.line_width_far_m;
+  return info;
+}
+
+AcquisitionStats ScanControlScanner::Stats() const {
+  std::lock_guard lock(mutex_);
+  return stats_;
+}
+
+std::uint64_t ScanControlScanner::RejectedBuffers() const {
+  std::lock_guard lock(mutex_);
+  return rejected_;
+}
+
+}  // namespace binpick::hw
