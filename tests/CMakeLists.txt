@@ -22,6 +22,16 @@ target_compile_definitions(binpick_unit_tests PRIVATE
 target_include_directories(binpick_unit_tests PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
 gtest_discover_tests(binpick_unit_tests DISCOVERY_TIMEOUT 60 PROPERTIES LABELS unit)
 
+# The GigE Vision camera against Aravis's fake camera on 127.0.0.1: one fake at a time (UDP 3956),
+# so these tests, and the command-line tests that start one, hold the resource lock gige_fake.
+find_package(PkgConfig REQUIRED)
+pkg_check_modules(ARAVIS REQUIRED IMPORTED_TARGET aravis-0.8)
+add_executable(binpick_gige_tests hw/gige_camera_test.cpp)
+target_link_libraries(binpick_gige_tests PRIVATE binpick::hw binpick_flags PkgConfig::ARAVIS
+                                                 GTest::gtest GTest::gtest_main)
+gtest_discover_tests(binpick_gige_tests DISCOVERY_TIMEOUT 60
+                     PROPERTIES LABELS gige RESOURCE_LOCK gige_fake)
+
 if(BINPICK_WITH_TWIN)
   add_executable(binpick_twin_tests
     twin/arm_model_test.cpp

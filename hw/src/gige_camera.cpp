@@ -363,8 +363,9 @@ Image GigECamera::Grab(std::chrono::milliseconds timeout) {
       if (error) {
         m.control_lost = true;
         ++m.stats.timeouts;
-        throw DeviceError(Name() + ": the software trigger failed (" + Take(error) +
-                          "); the camera will be reopened at the next grab");
+        throw TimeoutError(Name() + ": the camera at " + m.Where() +
+                           " does not answer the software trigger (" + Take(error) +
+                           "); it will be reopened at the next grab");
       }
     }
     const auto left = std::chrono::duration_cast<std::chrono::microseconds>(

@@ -1,0 +1,235 @@
+// The GigE Vision camera driver against Aravis's own fake GigE Vision camera, in this process on
+// 127.0.0.1 (UDP 3956: one fake at a time, so these tests hold a ctest resource lock).
+//
+// The fake fills Mono8 frames with a diagonal ramp: pixel (x, y) of frame f is
+// ((x + y + f) mod 255) * (1 + gain + log10(exposure_us / 10000)), clipped to 0..255
+// (Aravis 0.8.26, arvfakecamera.c).
+#include <arv.h>
+#include <gtest/gtest.h>
+
+#include <algorithm>
+#include <cmath>
+#include <memory>
+#include <string>
+
+#include <binpick/hw/errors.hpp>
+#include <binpick/hw/gige_camera.hpp>
+
+namespace binpick::hw {
+namespace {
+
+constexpr const char* kSerial = "BPTEST01";
+
+class FakeCamera {
+ public:
+  FakeCamera() : fake_(arv_gv_fake_camera_new("127.0.0.1", kSerial)) {}
+  ~FakeCamera() { Stop(); }
+  void Stop() {
+    if (fake_) g_object_unref(fake_);
+    fake_ = nullptr;
+  }
+  void Start() {
+    if (!fake_) fake_ = arv_gv_fake_camera_new("127.0.0.1", kSerial);
+  }
+  bool Running() const { return fake_ && arv_gv_fake_camera_is_running(fake_); }
+  std::uint32_t Register(std::uint32_t address) const {
+    guint32 v = 0;
+    arv_fake_camera_read_register(arv_gv_fake_camera_get_fake_camera(fake_), address, &v);
+    return v;
+  }
+
+ private:
+  ArvGvFakeCamera* fake_;
+};
+
+// Pixels that differ from the fake's pattern for frame `frame_id`.
+int Mismatches(const Image& image, double scale) {
+  int bad = 0;
+  for (int y = 0; y < image.height; ++y) {
+    for (int x = 0; x < image.width; ++x) {
+      const double v =
+          static_cast<double>((static_cast<std::uint64_t>(x + y) + image.frame_id) % 255) * scale;
+      const int expected = static_cast<int>(std::clamp(v, 0.0, 255.0));
+      bad += image.At(x, y) != expected;
+    }
+  }
+  return bad;
+}
+
+struct GigECameraTest : ::testing::Test {
+  FakeCamera fake;
+  CameraConfig config = [] {
+    CameraConfig c;
+    c.backend = CameraBackend::kBasler;
+    c.basler.address = "127.0.0.1";
+    c.basler.timeout = std::chrono::milliseconds(2000);
+    return c;
+  }();
+  std::shared_ptr<SteadyClock> clock = std::make_shared<SteadyClock>();
+
+  void SetUp() override { ASSERT_TRUE(fake.Running()) << "UDP 3956 on 127.0.0.1 is taken"; }
+  std::unique_ptr<GigECamera> Make() {
+    return std::make_unique<GigECamera>("camera", config, clock);
+  }
+};
+
+TEST_F(GigECameraTest, DiscoveryFindsTheFakeWithItsSerialAndAddress) {
+  const std::vector<GigEDeviceInfo> found = DiscoverGigEDevices();
+  const auto it = std::find_if(found.begin(), found.end(),
+                               [](const GigEDeviceInfo& d) { return d.serial == kSerial; });
+  ASSERT_NE(it, found.end()) << found.size() << " devices found, none with serial " << kSerial;
+  EXPECT_EQ(it->address, "127.0.0.1");
+  EXPECT_EQ(it->vendor, "Aravis");
+  EXPECT_EQ(it->model, "Fake");
+  EXPECT_EQ(it->protocol, "GigEVision");
+}
+
+TEST_F(GigECameraTest, ConfiguresTheDeviceAndGrabsFramesOfTheFakesPatternBySoftwareTrigger) {
+  config.basler.packet_size_bytes = 1500;
+  auto camera = Make();
+  camera->Configure();
+  const CameraInfo info = camera->Info();
+  EXPECT_EQ(info.model, "Aravis Fake");
+  EXPECT_EQ(info.serial, kSerial);
+  EXPECT_EQ(info.width, 512);
+  EXPECT_EQ(info.height, 512);
+  // The packet size reached the device's stream channel register (GevSCPSPacketSize).
+  EXPECT_EQ(fake.Register(0x0d04) & 0xffffu, 1500u);
+  camera->Activate();
+  std::uint64_t last_id = 0;
+  for (int k = 0; k < 3; ++k) {
+    const Timestamp before = clock->Now();
+    const Image image = camera->Grab(std::chrono::milliseconds(2000));
+    ASSERT_EQ(image.width, 512);
+    ASSERT_EQ(image.height, 512);
+    EXPECT_EQ(Mismatches(image, 1.0), 0) << "frame " << image.frame_id;
+    if (k > 0) {
+      EXPECT_GT(image.frame_id, last_id);
+    }
+    last_id = image.frame_id;
+    // Stamped half an exposure (10 ms) after the trigger, on the cell clock.
+    EXPECT_GE(image.stamp, before + std::chrono::milliseconds(5));
+    EXPECT_LE(image.stamp, clock->Now() + std::chrono::milliseconds(5));
+  }
+  const GigECameraStats stats = camera->Stats();
+  EXPECT_EQ(stats.frames, 3u);
+  EXPECT_EQ(stats.incomplete_frames, 0u);
+  EXPECT_GE(stats.stream_completed, 3u);
+  EXPECT_EQ(stats.missing_packets, 0u);
+  camera->Deactivate();
+  camera->Cleanup();
+}
+
+TEST_F(GigECameraTest, ExposureReachesTheCameraAndOutOfRangeValuesNameTheRange) {
+  config.exposure = std::chrono::microseconds(100000);  // the fake's scale: 1 + log10(10) = 2
+  auto camera = Make();
+  camera->Configure();
+  camera->Activate();
+  EXPECT_EQ(Mismatches(camera->Grab(std::chrono::milliseconds(2000)), 2.0), 0);
+  camera->SetExposure(std::chrono::microseconds(10000));
+  EXPECT_EQ(Mismatches(camera->Grab(std::chrono::milliseconds(2000)), 1.0), 0);
+  try {
+    camera->SetExposure(std::chrono::microseconds(5));
+    FAIL() << "5 us accepted";
+  } catch (const DeviceError& e) {
+    EXPECT_STREQ(e.what(), "camera: camera.exposure_us 5 is outside the camera's 10 to 1e+07 us");
+  }
+  // The fake has only GainRaw: a gain in dB cannot be mapped onto it.
+  EXPECT_THROW(camera->SetGain(6.0), DeviceError);
+  EXPECT_EQ(Mismatches(camera->Grab(std::chrono::milliseconds(2000)), 1.0), 0);
+}
+
+TEST_F(GigECameraTest, AWrongSerialOrATriggerSourceTheCameraLacksIsRefused) {
+  config.basler.serial = "OTHER";
+  try {
+    Make()->Configure();
+    FAIL();
+  } catch (const DeviceError& e) {
+    EXPECT_STREQ(e.what(), "camera: the camera at 127.0.0.1 has serial BPTEST01, "
+                           "camera.basler.serial is OTHER");
+  }
+  config.basler.serial.clear();
+  config.trigger = TriggerMode::kLine;
+  config.basler.line_trigger_source = "Line1";
+  try {
+    Make()->Configure();
+    FAIL();
+  } catch (const DeviceError& e) {
+    EXPECT_STREQ(e.what(), "camera: the camera has no trigger source Line1 (it has Line0, "
+                           "Software); see camera.trigger and camera.basler.line_trigger_source");
+  }
+}
+
+TEST_F(GigECameraTest, OpensBySerialAloneThroughDiscovery) {
+  config.basler.address.clear();
+  config.basler.serial = kSerial;
+  auto camera = Make();
+  camera->Configure();
+  EXPECT_EQ(camera->Info().serial, kSerial);
+  config.basler.serial = "NOSUCH";
+  try {
+    Make()->Configure();
+    FAIL();
+  } catch (const DeviceError& e) {
+    EXPECT_NE(std::string(e.what()).find("no camera with serial NOSUCH answered discovery"),
+              std::string::npos)
+        << e.what();
+  }
+}
+
+TEST_F(GigECameraTest, WithoutLinePulsesAGrabTimesOutAndSaysTheCameraStillAnswers) {
+  // Nothing pulses the fake's Line0: the camera is there but sends no frame.
+  config.trigger = TriggerMode::kLine;
+  config.basler.line_trigger_source = "Line0";
+  auto camera = Make();
+  camera->Configure();
+  camera->Activate();
+  const auto t0 = std::chrono::steady_clock::now();
+  try {
+    camera->Grab(std::chrono::milliseconds(300));
+    FAIL() << "a frame without a trigger";
+  } catch (const TimeoutError& e) {
+    EXPECT_NE(std::string(e.what()).find("no complete frame within 300 ms (trigger Line0); the "
+                                         "camera answers"),
+              std::string::npos)
+        << e.what();
+  }
+  EXPECT_LT(std::chrono::steady_clock::now() - t0, std::chrono::seconds(2));
+  EXPECT_EQ(camera->Stats().timeouts, 1u);
+  EXPECT_EQ(camera->Stats().reopens, 0u);
+}
+
+TEST_F(GigECameraTest, ATimeoutWhenTheCameraStopsAndRecoveryWhenItComesBack) {
+  auto camera = Make();
+  camera->Configure();
+  camera->Activate();
+  ASSERT_EQ(Mismatches(camera->Grab(std::chrono::milliseconds(2000)), 1.0), 0);
+
+  fake.Stop();
+  try {
+    camera->Grab(std::chrono::milliseconds(300));
+    FAIL() << "a frame from a camera that is gone";
+  } catch (const TimeoutError& e) {
+    // The software trigger's write goes unanswered (or, had it gone out, the frame's wait would).
+    EXPECT_NE(std::string(e.what()).find("does not answer"), std::string::npos) << e.what();
+  }
+  // Still gone: the reopen fails and says so.
+  try {
+    camera->Grab(std::chrono::milliseconds(300));
+    FAIL();
+  } catch (const DeviceError& e) {
+    EXPECT_NE(std::string(e.what()).find("lost, and not back yet"), std::string::npos) << e.what();
+  }
+
+  fake.Start();
+  ASSERT_TRUE(fake.Running());
+  const Image image = camera->Grab(std::chrono::milliseconds(2000));
+  EXPECT_EQ(Mismatches(image, 1.0), 0);
+  EXPECT_EQ(camera->Stats().reopens, 1u);
+  EXPECT_GE(camera->Stats().timeouts, 1u);
+  camera->Deactivate();
+  camera->Cleanup();
+}
+
+}  // namespace
+}  // namespace binpick::hw
