@@ -31,6 +31,7 @@ class FakeCamera {
   void Start() {
     if (!fake_) fake_ = arv_gv_fake_camera_new("127.0.0.1", kSerial);
   }
+  void SetLostRatio(double ratio) { g_object_set(fake_, "gvsp-lost-ratio", ratio, nullptr); }
   bool Running() const { return fake_ && arv_gv_fake_camera_is_running(fake_); }
   std::uint32_t Register(std::uint32_t address) const {
     guint32 v = 0;
@@ -197,6 +198,33 @@ TEST_F(GigECameraTest, WithoutLinePulsesAGrabTimesOutAndSaysTheCameraStillAnswer
   EXPECT_LT(std::chrono::steady_clock::now() - t0, std::chrono::seconds(2));
   EXPECT_EQ(camera->Stats().timeouts, 1u);
   EXPECT_EQ(camera->Stats().reopens, 0u);
+}
+
+TEST_F(GigECameraTest, FramesWithMissingPacketsAreReportedAndRetried) {
+  auto camera = Make();
+  camera->Configure();
+  camera->Activate();
+  // The fake drops a fifth of its stream packets: none of a frame's ~180 packets survives all.
+  fake.SetLostRatio(0.2);
+  try {
+    camera->Grab(std::chrono::milliseconds(2000));
+    FAIL() << "a frame with missing packets was returned";
+  } catch (const DeviceError& e) {
+    EXPECT_NE(std::string(e.what()).find("3 frames in a row had missing packets"),
+              std::string::npos)
+        << e.what();
+  }
+  GigECameraStats stats = camera->Stats();
+  EXPECT_EQ(stats.incomplete_frames, 3u);  // the first try and frame_retries = 2 more
+  EXPECT_GT(stats.missing_packets, 0u);
+  // The link heals: the next grab is whole, and the buffers all came back to the pool.
+  fake.SetLostRatio(0.0);
+  for (int k = 0; k < 6; ++k) {
+    EXPECT_EQ(Mismatches(camera->Grab(std::chrono::milliseconds(2000)), 1.0), 0);
+  }
+  stats = camera->Stats();
+  EXPECT_EQ(stats.frames, 6u);
+  EXPECT_EQ(stats.stream_underruns, 0u);
 }
 
 TEST_F(GigECameraTest, ATimeoutWhenTheCameraStopsAndRecoveryWhenItComesBack) {
