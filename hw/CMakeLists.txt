@@ -5,6 +5,7 @@ add_library(binpick_hw
   src/device.cpp
   src/gige_camera.cpp
   src/kr5.cpp
+  src/kuka_probe.cpp
   src/pellet_posture.cpp
   src/pose.cpp
   src/pose_history.cpp

@@ -5,6 +5,7 @@ add_executable(binpick_unit_tests
   hw/cell_config_test.cpp
   hw/device_test.cpp
   hw/kr5_test.cpp
+  hw/kuka_probe_test.cpp
   hw/pose_history_test.cpp
   hw/pose_test.cpp
   hw/scancontrol_test.cpp

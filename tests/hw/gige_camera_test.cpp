@@ -4,13 +4,13 @@
 // The fake fills Mono8 frames with a diagonal ramp: pixel (x, y) of frame f is
 // ((x + y + f) mod 255) * (1 + gain + log10(exposure_us / 10000)), clipped to 0..255
 // (Aravis 0.8.26, arvfakecamera.c).
-#include <arv.h>
-#include <gtest/gtest.h>
-
 #include <algorithm>
 #include <cmath>
 #include <memory>
 #include <string>
+
+#include <arv.h>
+#include <gtest/gtest.h>
 
 #include <binpick/hw/errors.hpp>
 #include <binpick/hw/gige_camera.hpp>
@@ -146,8 +146,9 @@ TEST_F(GigECameraTest, AWrongSerialOrATriggerSourceTheCameraLacksIsRefused) {
     Make()->Configure();
     FAIL();
   } catch (const DeviceError& e) {
-    EXPECT_STREQ(e.what(), "camera: the camera at 127.0.0.1 has serial BPTEST01, "
-                           "camera.basler.serial is OTHER");
+    EXPECT_STREQ(e.what(),
+                 "camera: the camera at 127.0.0.1 has serial BPTEST01, "
+                 "camera.basler.serial is OTHER");
   }
   config.basler.serial.clear();
   config.trigger = TriggerMode::kLine;
@@ -156,8 +157,9 @@ TEST_F(GigECameraTest, AWrongSerialOrATriggerSourceTheCameraLacksIsRefused) {
     Make()->Configure();
     FAIL();
   } catch (const DeviceError& e) {
-    EXPECT_STREQ(e.what(), "camera: the camera has no trigger source Line1 (it has Line0, "
-                           "Software); see camera.trigger and camera.basler.line_trigger_source");
+    EXPECT_STREQ(e.what(),
+                 "camera: the camera has no trigger source Line1 (it has Line0, "
+                 "Software); see camera.trigger and camera.basler.line_trigger_source");
   }
 }
 
