@@ -2,6 +2,7 @@
 add_library(binpick_control
   src/cli.cpp
   src/cli_config.cpp
+  src/cli_devices.cpp
   src/cli_robot.cpp
   src/boat_scan.cpp
   src/cell_controller.cpp
@@ -20,16 +21,18 @@ find_package(PkgConfig REQUIRED)
 pkg_check_modules(BULLET REQUIRED IMPORTED_TARGET bullet-float64)
 target_link_libraries(binpick_control PRIVATE PkgConfig::BULLET)
 
+# PNG pictures (camera grab, scanner grab, and the twin's reports).
+find_path(LODEPNG_INCLUDE_DIR lodepng.h REQUIRED)
+find_library(LODEPNG_LIBRARY lodepng REQUIRED)
+target_include_directories(binpick_control PRIVATE ${LODEPNG_INCLUDE_DIR})
+target_link_libraries(binpick_control PRIVATE ${LODEPNG_LIBRARY})
+
 # The twin's commands (scene, and later clear on the twin) are compiled in when the twin is
 # built; a production build without it simply lacks them.
 if(BINPICK_WITH_TWIN)
   target_sources(binpick_control PRIVATE src/cli_perception.cpp src/cli_scan.cpp src/cli_scene.cpp src/twin_output.cpp
                                         src/twin_scan.cpp src/twin_cell.cpp src/cli_clear.cpp)
-  find_path(LODEPNG_INCLUDE_DIR lodepng.h REQUIRED)
-  find_library(LODEPNG_LIBRARY lodepng REQUIRED)
-  target_include_directories(binpick_control PRIVATE ${LODEPNG_INCLUDE_DIR})
-  target_link_libraries(binpick_control PRIVATE binpick::twin nlohmann_json::nlohmann_json
-                                                ${LODEPNG_LIBRARY})
+  target_link_libraries(binpick_control PRIVATE binpick::twin nlohmann_json::nlohmann_json)
   target_compile_definitions(binpick_control PRIVATE BINPICK_WITH_TWIN=1)
 endif()
 

@@ -104,3 +104,20 @@ if(BINPICK_WITH_TWIN)
   target_compile_definitions(binpick_bench PRIVATE BINPICK_SCENES_DIR="${BINPICK_SCENES_DIR}")
   target_include_directories(binpick_bench PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
 endif()
+
+# The real-device commands without devices: the dry run lists each missing one and exits 4 within
+# seconds; the grabs refuse a twin configuration; then the camera commands against the fake
+# GigE Vision camera process.
+binpick_cli_test(dry_run_nothing_connected 4 "3 problems: the cell is not ready to clear."
+                 clear --config ${BINPICK_SCENES_DIR}/site-example.yaml --dry-run --robot-wait-s 0.5)
+set_tests_properties(cli.dry_run_nothing_connected PROPERTIES TIMEOUT 30)
+binpick_cli_test(camera_grab_needs_basler 3 "camera.backend is twin"
+                 camera grab --config ${BINPICK_SCENES_DIR}/cell.yaml --out /dev/null)
+binpick_cli_test(scanner_grab_without_sdk 1 "built without the scanCONTROL SDK"
+                 scanner grab --config ${BINPICK_SCENES_DIR}/site-example.yaml --out ${CMAKE_CURRENT_BINARY_DIR}/scanner_grab)
+binpick_cli_test(clear_refuses_real_devices 2 "Check the devices with --dry-run"
+                 clear --config ${BINPICK_SCENES_DIR}/site-example.yaml)
+add_test(NAME cli.fake_camera
+         COMMAND sh ${CMAKE_CURRENT_SOURCE_DIR}/hw/fake_camera_cli.sh $<TARGET_FILE:binpick>
+                 ${BINPICK_SCENES_DIR}/site-example.yaml ${CMAKE_CURRENT_BINARY_DIR}/fake_camera)
+set_tests_properties(cli.fake_camera PROPERTIES LABELS cli RESOURCE_LOCK gige_fake TIMEOUT 60)

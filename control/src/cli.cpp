@@ -44,6 +44,7 @@ int RunCli(const std::vector<std::string>& args, std::ostream& out, std::ostream
 
   internal::AddConfigCommands(app, ctx);
   internal::AddRobotCommands(app, ctx);
+  internal::AddDeviceCommands(app, ctx);
 #if BINPICK_WITH_TWIN
   internal::AddSceneCommand(app, ctx);
   internal::AddScanCommand(app, ctx);

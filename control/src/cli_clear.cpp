@@ -30,6 +30,8 @@ struct ClearArgs : PileArgs {
   std::string report = "out/clear";
   std::string robot = "twin";
   std::vector<double> tube_offset_mm;
+  bool dry_run = false;
+  double robot_wait_s = 3.0;
 };
 
 void WriteGreyPng(const hw::Image& image, const std::filesystem::path& file) {
@@ -62,6 +64,19 @@ int Clear(CliContext& ctx, const ClearArgs& a) {
     return 2;
   }
   const hw::CellConfig cfg = hw::LoadCellConfig(a.config);
+  if (a.dry_run) {
+    return DryRun(ctx, cfg, std::chrono::milliseconds(std::lround(a.robot_wait_s * 1e3)));
+  }
+  if (cfg.robot.backend != hw::RobotBackend::kTwin ||
+      cfg.camera.backend != hw::CameraBackend::kTwin ||
+      cfg.scanner.backend != hw::ScannerBackend::kTwin) {
+    ctx.err << "binpick clear: " << a.config << " selects real devices (robot "
+            << hw::ToString(cfg.robot.backend) << ", camera " << hw::ToString(cfg.camera.backend)
+            << ", scanner " << hw::ToString(cfg.scanner.backend)
+            << "); clearing on the cell needs the KUKA RSI driver, which this build does not "
+               "have yet. Check the devices with --dry-run\n";
+    return kExitUsage;
+  }
   const std::filesystem::path out = PrepareOutputFolder(a.report);
   const auto wall0 = std::chrono::steady_clock::now();
   TwinCellOptions to;
@@ -263,6 +278,14 @@ void AddClearCommand(CLI::App& app, CliContext& ctx) {
                    "the configured uncertainty)")
       ->expected(2)
       ->check(CLI::Range(-200.0, 200.0));
+  clear->add_flag("--dry-run", a->dry_run,
+                  "connect to and check every device of --config without moving the robot; list "
+                  "what is missing or misconfigured (exit 4 if anything is)");
+  clear
+      ->add_option("--robot-wait-s", a->robot_wait_s,
+                   "with --dry-run: how long the KUKA controller has to connect")
+      ->check(CLI::Range(0.1, 600.0))
+      ->capture_default_str();
   clear->callback(Guarded(ctx, [&ctx, a] { return Clear(ctx, *a); }));
 }
 

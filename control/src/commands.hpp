@@ -1,6 +1,7 @@
 // Registration of the `binpick` subcommands (private to control/).
 #pragma once
 
+#include <chrono>
 #include <functional>
 #include <iosfwd>
 #include <string>
@@ -21,10 +22,25 @@ std::function<void()> Guarded(CliContext& ctx, std::function<int()> body);
 
 void AddConfigCommands(CLI::App& app, CliContext& ctx);
 void AddRobotCommands(CLI::App& app, CliContext& ctx);
+/// devices, camera grab, scanner grab: the real camera and scanner.
+void AddDeviceCommands(CLI::App& app, CliContext& ctx);
 /// Commands that need the twin; only in builds with BINPICK_WITH_TWIN.
 void AddSceneCommand(CLI::App& app, CliContext& ctx);
 void AddScanCommand(CLI::App& app, CliContext& ctx);
 void AddPerceptionCommands(CLI::App& app, CliContext& ctx);
 void AddClearCommand(CLI::App& app, CliContext& ctx);
+
+}  // namespace binpick::control::internal
+
+namespace binpick::hw {
+struct CellConfig;
+}
+
+namespace binpick::control::internal {
+
+/// binpick clear --dry-run: connects to and checks every configured device without moving the
+/// robot (the KUKA controller gets `robot_wait` to connect), prints one line per device and
+/// returns kExitOk when all answered, kExitUnreachable otherwise.
+int DryRun(CliContext& ctx, const hw::CellConfig& cfg, std::chrono::milliseconds robot_wait);
 
 }  // namespace binpick::control::internal

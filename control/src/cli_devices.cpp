@@ -1,0 +1,362 @@
+// The real devices from the command line:
+//   binpick devices                    what answers on the network, and which config entry it is
+//   binpick camera grab --out F.png    one frame from the GigE Vision camera
+//   binpick scanner grab --out DIR     profiles from the scanCONTROL
+// and the dry run behind `binpick clear --dry-run`: connect to and check every device without
+// moving the robot.
+#include <algorithm>
+#include <cctype>
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <filesystem>
+#include <memory>
+#include <ostream>
+#include <string>
+
+#include <lodepng.h>
+
+#include <binpick/control/cli.hpp>
+#include <binpick/hw/cell_config.hpp>
+#include <binpick/hw/errors.hpp>
+#include <binpick/hw/gige_camera.hpp>
+#include <binpick/hw/kuka_probe.hpp>
+#include <binpick/hw/scancontrol.hpp>
+#include <binpick/perception/cloud.hpp>
+
+#include "commands.hpp"
+
+namespace binpick::control::internal {
+
+namespace {
+
+std::string Lower(std::string s) {
+  std::transform(s.begin(), s.end(), s.begin(),
+                 [](unsigned char c) { return static_cast<char>(std::tolower(c)); });
+  return s;
+}
+
+std::unique_ptr<hw::GigECamera> MakeCamera(const hw::CellConfig& cfg) {
+  return std::make_unique<hw::GigECamera>("camera", cfg.camera,
+                                          std::make_shared<hw::SteadyClock>());
+}
+
+std::unique_ptr<hw::ScanControlScanner> MakeScanner(const hw::CellConfig& cfg) {
+  return std::make_unique<hw::ScanControlScanner>("scanner", cfg.scanner,
+                                                  hw::MakeScanControlSdkTransport(),
+                                                  std::make_shared<hw::SteadyClock>());
+}
+
+// Which configured device a discovered one is, if any.
+std::string MatchOf(const hw::CellConfig& cfg, const hw::GigEDeviceInfo& d) {
+  const hw::BaslerConfig& b = cfg.camera.basler;
+  if ((!b.address.empty() && b.address == d.address) || (!b.serial.empty() && b.serial == d.serial))
+    return "camera (camera.basler." + std::string(b.address == d.address ? "address" : "serial") +
+           ")";
+  const hw::ScanControlConfig& s = cfg.scanner.scancontrol;
+  if ((!s.address.empty() && s.address == d.address) || (!s.serial.empty() && s.serial == d.serial))
+    return "scanner (scanner.scancontrol." +
+           std::string(s.address == d.address ? "address" : "serial") + ")";
+  const bool scancontrol = Lower(d.model).find("scancontrol") != std::string::npos ||
+                           Lower(d.vendor).find("epsilon") != std::string::npos;
+  if (scancontrol && s.address.empty() && s.serial.empty())
+    return "scanner (the first scanCONTROL found: scanner.scancontrol.address is empty)";
+  return "";
+}
+
+int Devices(CliContext& ctx, const std::string& config) {
+  const hw::CellConfig cfg = hw::LoadCellConfig(config);
+  const auto t0 = std::chrono::steady_clock::now();
+  const std::vector<hw::GigEDeviceInfo> found = hw::DiscoverGigEDevices();
+  const double took = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  char line[400];
+  std::snprintf(line, sizeof line, "GigE Vision discovery (Aravis, %.1f s): %zu device%s\n", took,
+                found.size(), found.size() == 1 ? "" : "s");
+  ctx.out << line;
+  bool camera_found = false, scanner_found = false;
+  for (const hw::GigEDeviceInfo& d : found) {
+    const std::string match = MatchOf(cfg, d);
+    camera_found = camera_found || match.rfind("camera", 0) == 0;
+    scanner_found = scanner_found || match.rfind("scanner", 0) == 0;
+    std::snprintf(line, sizeof line, "  %-28s serial %-14s %-15s %-10s %s\n",
+                  (d.vendor + " " + d.model).c_str(), d.serial.c_str(), d.address.c_str(),
+                  d.protocol.c_str(), match.empty() ? "not in the configuration" : match.c_str());
+    ctx.out << line;
+  }
+  ctx.out << "Configured in " << config << ":\n";
+  if (cfg.robot.backend == hw::RobotBackend::kKuka) {
+    ctx.out << "  robot    kuka: the controller " << cfg.robot.kuka.controller_address
+            << " connects to this PC on " << cfg.robot.kuka.listen_address << ":"
+            << cfg.robot.kuka.port
+            << "; it does not answer discovery (binpick clear --dry-run waits for it)\n";
+  } else {
+    ctx.out << "  robot    twin\n";
+  }
+  if (cfg.camera.backend == hw::CameraBackend::kBasler) {
+    const hw::BaslerConfig& b = cfg.camera.basler;
+    ctx.out << "  camera   basler at " << (b.address.empty() ? "(any address)" : b.address)
+            << (b.serial.empty() ? "" : ", serial " + b.serial) << ": "
+            << (camera_found ? "found" : "NOT FOUND") << "\n";
+  } else {
+    ctx.out << "  camera   twin\n";
+  }
+  if (cfg.scanner.backend == hw::ScannerBackend::kScanControl) {
+    const hw::ScanControlConfig& s = cfg.scanner.scancontrol;
+    ctx.out << "  scanner  scancontrol " << cfg.scanner.model << " at "
+            << (s.address.empty() ? "(the first found)" : s.address)
+            << (s.serial.empty() ? "" : ", serial " + s.serial) << ": "
+            << (scanner_found ? "found" : "NOT FOUND")
+            << (hw::ScanControlSdkAvailable() ? "" : "; this build has no scanCONTROL SDK") << "\n";
+  } else {
+    ctx.out << "  scanner  twin\n";
+  }
+  return kExitOk;
+}
+
+void WriteGrey(const hw::Image& image, const std::filesystem::path& file) {
+  const unsigned e =
+      lodepng_encode_file(file.c_str(), image.pixels.data(), static_cast<unsigned>(image.width),
+                          static_cast<unsigned>(image.height), LCT_GREY, 8);
+  if (e) throw Error("cannot write " + file.string() + ": " + lodepng_error_text(e));
+}
+
+int CameraGrab(CliContext& ctx, const std::string& config, const std::string& out, int timeout_ms) {
+  const hw::CellConfig cfg = hw::LoadCellConfig(config);
+  if (cfg.camera.backend != hw::CameraBackend::kBasler) {
+    ctx.err << "binpick camera grab: camera.backend is " << hw::ToString(cfg.camera.backend)
+            << " in " << config
+            << ": this command drives the real camera (camera.backend: basler, see "
+               "scenes/site-example.yaml)\n";
+    return kExitBadConfig;
+  }
+  auto camera = MakeCamera(cfg);
+  camera->Configure();
+  camera->Activate();
+  const hw::Image image = camera->Grab(std::chrono::milliseconds(timeout_ms));
+  const std::string stats = camera->StatsLine();
+  const hw::CameraInfo info = camera->Info();
+  camera->Deactivate();
+  camera->Cleanup();
+  WriteGrey(image, out);
+  double sum = 0;
+  for (std::uint8_t p : image.pixels) sum += p;
+  char line[300];
+  std::snprintf(line, sizeof line, "%s serial %s: frame %llu, %d x %d px, mean grey %.1f\n",
+                info.model.c_str(), info.serial.c_str(),
+                static_cast<unsigned long long>(image.frame_id), image.width, image.height,
+                image.pixels.empty() ? 0.0 : sum / static_cast<double>(image.pixels.size()));
+  ctx.out << line << stats << "\nwrote " << out << "\n";
+  return kExitOk;
+}
+
+// One profile as a picture: x across, z down (the sensor looks down), 0.1 mm per pixel.
+void WriteProfilePng(const hw::Profile& p, const hw::ScannerInfo& info,
+                     const std::filesystem::path& file) {
+  const double px_m = 1e-4;
+  const double half_m = 0.5 * info.line_width_far_m * 1.1;
+  const int w = static_cast<int>(std::ceil(2 * half_m / px_m));
+  const int h = static_cast<int>(std::ceil((info.range_max_m - info.range_min_m) / px_m)) + 1;
+  hw::Image image;
+  image.width = w;
+  image.height = h;
+  image.pixels.assign(static_cast<std::size_t>(w) * h, 0);
+  for (const hw::ProfilePoint& q : p.points) {
+    if (!q.Valid()) continue;
+    const int u = static_cast<int>((q.x_m + half_m) / px_m);
+    const int v = static_cast<int>((q.z_m - info.range_min_m) / px_m);
+    if (u >= 0 && v >= 0 && u < w && v < h) image.pixels[static_cast<std::size_t>(v) * w + u] = 255;
+  }
+  WriteGrey(image, file);
+}
+
+int ScannerGrab(CliContext& ctx, const std::string& config, const std::string& out, int profiles,
+                int timeout_ms) {
+  const hw::CellConfig cfg = hw::LoadCellConfig(config);
+  if (cfg.scanner.backend != hw::ScannerBackend::kScanControl) {
+    ctx.err << "binpick scanner grab: scanner.backend is " << hw::ToString(cfg.scanner.backend)
+            << " in " << config
+            << ": this command drives the real scanner (scanner.backend: scancontrol, see "
+               "scenes/site-example.yaml)\n";
+    return kExitBadConfig;
+  }
+  const std::filesystem::path dir(out);
+  std::filesystem::create_directories(dir);
+  auto scanner = MakeScanner(cfg);
+  scanner->Configure();
+  scanner->Activate();
+  scanner->StartAcquisition();
+  std::vector<hw::Profile> got;
+  const auto deadline = std::chrono::steady_clock::now() + std::chrono::milliseconds(timeout_ms);
+  while (static_cast<int>(got.size()) < profiles && std::chrono::steady_clock::now() < deadline) {
+    std::vector<hw::Profile> batch = scanner->Read(static_cast<std::size_t>(profiles) - got.size(),
+                                                   std::chrono::milliseconds(100));
+    for (hw::Profile& p : batch) got.push_back(std::move(p));
+  }
+  scanner->StopAcquisition();
+  const hw::ScannerInfo info = scanner->Info();
+  const hw::AcquisitionStats stats = scanner->Stats();
+  scanner->Deactivate();
+  scanner->Cleanup();
+  if (got.empty()) {
+    ctx.err << "binpick scanner grab: no profile within " << timeout_ms << " ms\n";
+    return kExitFailure;
+  }
+  perception::WriteProfiles(got, dir / "profiles.bin");
+  WriteProfilePng(got.back(), info, dir / "last_profile.png");
+  int valid = 0;
+  for (const hw::ProfilePoint& q : got.back().points) valid += q.Valid();
+  ctx.out << info.model << " serial " << info.serial << ": " << got.size() << " profiles ("
+          << stats.lost_profiles << " lost), the last with " << valid << " of "
+          << got.back().points.size() << " points\nwrote " << (dir / "profiles.bin").string()
+          << " and " << (dir / "last_profile.png").string() << "\n";
+  return kExitOk;
+}
+
+bool IsIdentity(const hw::Pose& p) { return p.isApprox(hw::Pose::Identity(), 1e-12); }
+
+}  // namespace
+
+int DryRun(CliContext& ctx, const hw::CellConfig& cfg, std::chrono::milliseconds robot_wait) {
+  ctx.out << "Dry run of " << cfg.source.string()
+          << (cfg.name.empty() ? "" : " (cell '" + cfg.name + "')")
+          << ": connecting to every device; the robot does not move.\n";
+  int problems = 0;
+  const auto report = [&](const char* device, std::string_view backend, bool ok,
+                          const std::string& what) {
+    char head[64];
+    std::snprintf(head, sizeof head, "  %-8s %-12s %-8s ", device, std::string(backend).c_str(),
+                  ok ? "ok" : "MISSING");
+    ctx.out << head << what << "\n" << std::flush;
+    problems += ok ? 0 : 1;
+  };
+
+  // The robot: the controller must connect and send its first <Rob>.
+  if (cfg.robot.backend == hw::RobotBackend::kKuka) {
+    const hw::KukaLinkProbe probe = hw::ProbeKukaLink(cfg.robot.kuka, robot_wait);
+    report("robot", "kuka", false,
+           probe.detail + (probe.detail.ends_with("?") ? " " : "; ") +
+               "and this build has no KUKA RSI driver yet (KukaRobot, PROTOCOL.md): clearing on "
+               "the cell needs it");
+  } else {
+    report("robot", "twin", true, "simulated");
+  }
+
+  // The camera: open, apply every setting, grab one frame, compare its size with the intrinsics.
+  if (cfg.camera.backend == hw::CameraBackend::kBasler) {
+    try {
+      auto camera = MakeCamera(cfg);
+      camera->Configure();
+      camera->Activate();
+      const hw::Image image = camera->Grab(cfg.camera.basler.timeout);
+      const hw::CameraInfo info = camera->Info();
+      camera->Deactivate();
+      camera->Cleanup();
+      const hw::CameraIntrinsics& k = cfg.camera.intrinsics;
+      const bool size_ok = image.width == k.width_px && image.height == k.height_px;
+      report(
+          "camera", "basler", size_ok,
+          info.model + " serial " + info.serial + ", a " + std::to_string(image.width) + " x " +
+              std::to_string(image.height) + " frame" +
+              (size_ok ? ""
+                       : "; camera.intrinsics are for " + std::to_string(k.width_px) + " x " +
+                             std::to_string(k.height_px) + ": calibrate again or fix the region"));
+    } catch (const std::exception& e) {
+      report("camera", "basler", false, e.what());
+    }
+  } else {
+    report("camera", "twin", true, "simulated");
+  }
+
+  // The scanner: connect (model and serial checked), apply rate, resolution and exposure, read.
+  if (cfg.scanner.backend == hw::ScannerBackend::kScanControl) {
+    try {
+      auto scanner = MakeScanner(cfg);
+      scanner->Configure();
+      scanner->Activate();
+      scanner->StartAcquisition();
+      const std::vector<hw::Profile> got = scanner->Read(10, std::chrono::milliseconds(1000));
+      scanner->StopAcquisition();
+      const hw::ScannerInfo info = scanner->Info();
+      scanner->Deactivate();
+      scanner->Cleanup();
+      report("scanner", "scancontrol", !got.empty(),
+             info.model + " serial " + info.serial + ": " + std::to_string(got.size()) +
+                 " profiles in 1 s");
+    } catch (const std::exception& e) {
+      report("scanner", "scancontrol", false, e.what());
+    }
+  } else {
+    report("scanner", "twin", true, "simulated");
+  }
+
+  // A site's calibration must not be the defaults' placeholders.
+  const bool real = cfg.robot.backend == hw::RobotBackend::kKuka ||
+                    cfg.camera.backend == hw::CameraBackend::kBasler ||
+                    cfg.scanner.backend == hw::ScannerBackend::kScanControl;
+  if (real) {
+    std::string missing;
+    if (IsIdentity(cfg.calibration.X_FlangeTcp)) missing += " X_FlangeTcp";
+    if (IsIdentity(cfg.calibration.X_FlangeCamera)) missing += " X_FlangeCamera";
+    if (IsIdentity(cfg.calibration.X_FlangeScanner)) missing += " X_FlangeScanner";
+    report("calib", "", missing.empty(),
+           missing.empty()
+               ? "the tool, camera and scanner transforms are set"
+               : "calibration." + missing.substr(1) + " left at the identity: not calibrated");
+  }
+  if (problems == 0) {
+    ctx.out << "Every device answered: ready.\n";
+    return kExitOk;
+  }
+  ctx.out << problems << " problem" << (problems == 1 ? "" : "s")
+          << ": the cell is not ready to clear.\n";
+  return kExitUnreachable;
+}
+
+void AddDeviceCommands(CLI::App& app, CliContext& ctx) {
+  auto config = std::make_shared<std::string>(hw::DefaultConfigPath().string());
+
+  CLI::App* devices = app.add_subcommand(
+      "devices", "List the GigE Vision devices on the network and which config entry each is");
+  devices->add_option("--config", *config, "cell configuration")->capture_default_str();
+  devices->callback(Guarded(ctx, [&ctx, config] { return Devices(ctx, *config); }));
+
+  struct GrabArgs {
+    std::string out;
+    int timeout_ms = 2000;
+    int profiles = 100;
+  };
+  auto camera_args = std::make_shared<GrabArgs>();
+  CLI::App* camera = app.add_subcommand("camera", "The real camera (camera.backend: basler)");
+  camera->require_subcommand(1);
+  CLI::App* camera_grab = camera->add_subcommand("grab", "Grab one frame and write it as PNG");
+  camera_grab->add_option("--config", *config, "cell configuration")->capture_default_str();
+  camera_grab->add_option("--out", camera_args->out, "PNG file to write")->required();
+  camera_grab->add_option("--timeout-ms", camera_args->timeout_ms, "longest wait for the frame")
+      ->check(CLI::Range(1, 60000))
+      ->capture_default_str();
+  camera_grab->callback(Guarded(ctx, [&ctx, config, camera_args] {
+    return CameraGrab(ctx, *config, camera_args->out, camera_args->timeout_ms);
+  }));
+
+  auto scanner_args = std::make_shared<GrabArgs>();
+  scanner_args->timeout_ms = 5000;
+  CLI::App* scanner =
+      app.add_subcommand("scanner", "The real laser scanner (scanner.backend: scancontrol)");
+  scanner->require_subcommand(1);
+  CLI::App* scanner_grab = scanner->add_subcommand(
+      "grab", "Record profiles: DIR/profiles.bin and the last one as DIR/last_profile.png");
+  scanner_grab->add_option("--config", *config, "cell configuration")->capture_default_str();
+  scanner_grab->add_option("--out", scanner_args->out, "output folder")->required();
+  scanner_grab->add_option("--profiles", scanner_args->profiles, "how many profiles")
+      ->check(CLI::Range(1, 100000))
+      ->capture_default_str();
+  scanner_grab->add_option("--timeout-ms", scanner_args->timeout_ms, "longest wait for them all")
+      ->check(CLI::Range(1, 600000))
+      ->capture_default_str();
+  scanner_grab->callback(Guarded(ctx, [&ctx, config, scanner_args] {
+    return ScannerGrab(ctx, *config, scanner_args->out, scanner_args->profiles,
+                       scanner_args->timeout_ms);
+  }));
+}
+
+}  // namespace binpick::control::internal
