@@ -87,6 +87,7 @@ TEST_F(GigECameraTest, DiscoveryFindsTheFakeWithItsSerialAndAddress) {
 
 TEST_F(GigECameraTest, ConfiguresTheDeviceAndGrabsFramesOfTheFakesPatternBySoftwareTrigger) {
   config.basler.packet_size_bytes = 1500;
+  config.basler.inter_packet_delay_ticks = 250;
   auto camera = Make();
   camera->Configure();
   const CameraInfo info = camera->Info();
@@ -94,8 +95,10 @@ TEST_F(GigECameraTest, ConfiguresTheDeviceAndGrabsFramesOfTheFakesPatternBySoftw
   EXPECT_EQ(info.serial, kSerial);
   EXPECT_EQ(info.width, 512);
   EXPECT_EQ(info.height, 512);
-  // The packet size reached the device's stream channel register (GevSCPSPacketSize).
+  // The packet size reached the device's stream channel register (GevSCPSPacketSize), and the
+  // inter-packet delay its GevSCPD register.
   EXPECT_EQ(fake.Register(0x0d04) & 0xffffu, 1500u);
+  EXPECT_EQ(fake.Register(0x0d08), 250u);
   camera->Activate();
   std::uint64_t last_id = 0;
   for (int k = 0; k < 3; ++k) {
