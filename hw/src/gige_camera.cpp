@@ -3,6 +3,7 @@
 #include <chrono>
 #include <cmath>
 #include <cstring>
+#include <functional>
 #include <string>
 
 #include <arv.h>
@@ -435,32 +436,37 @@ Image GigECamera::Grab(std::chrono::milliseconds timeout) {
                     Impl::Line(m.Current()));
 }
 
-void GigECamera::SetExposure(std::chrono::microseconds exposure) {
-  if (State() == LifecycleState::kUnconfigured) {
-    throw LifecycleError(Name() + ": SetExposure needs the camera configured");
+namespace {
+
+// Sets a configured value and applies it to the open camera; a refusal restores the old value.
+template <class T>
+void SetAndApply(const Device& device, const char* operation, T& field, T value,
+                 const std::function<void()>& apply) {
+  if (device.State() == LifecycleState::kUnconfigured) {
+    throw LifecycleError(device.Name() + ": " + operation + " needs the camera configured");
   }
-  const auto before = impl_->config.exposure;
-  impl_->config.exposure = exposure;
+  const T before = field;
+  field = value;
   try {
-    if (impl_->camera) impl_->ApplyExposure();
+    apply();
   } catch (...) {
-    impl_->config.exposure = before;
+    field = before;
     throw;
   }
 }
 
+}  // namespace
+
+void GigECamera::SetExposure(std::chrono::microseconds exposure) {
+  SetAndApply(*this, "SetExposure", impl_->config.exposure, exposure, [this] {
+    if (impl_->camera) impl_->ApplyExposure();
+  });
+}
+
 void GigECamera::SetGain(double gain_db) {
-  if (State() == LifecycleState::kUnconfigured) {
-    throw LifecycleError(Name() + ": SetGain needs the camera configured");
-  }
-  const double before = impl_->config.gain_db;
-  impl_->config.gain_db = gain_db;
-  try {
+  SetAndApply(*this, "SetGain", impl_->config.gain_db, gain_db, [this] {
     if (impl_->camera) impl_->ApplyGain();
-  } catch (...) {
-    impl_->config.gain_db = before;
-    throw;
-  }
+  });
 }
 
 CameraInfo GigECamera::Info() const {
