@@ -332,6 +332,9 @@ struct CellController::Impl {
       if (report.scans == 1 && observer.first_scan)
         observer.first_scan(cloud, result, reference, home_camera);
     });
+    Notify("the scan's record", [&] {
+      if (observer.scanned) observer.scanned(cloud, result);
+    });
     Log(std::to_string(queue.size()) + " pellets detected in " +
         std::to_string(static_cast<int>(result.latency_s * 1e3)) + " ms" +
         (queue.empty() ? ": " + result.empty_reason : ""));

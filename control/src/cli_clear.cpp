@@ -17,6 +17,7 @@
 #include <binpick/control/cli.hpp>
 #include <binpick/hw/cell_config.hpp>
 #include <binpick/hw/errors.hpp>
+#include <binpick/perception/cloud.hpp>
 
 #include "commands.hpp"
 #include "twin_cell.hpp"
@@ -123,6 +124,14 @@ int Clear(CliContext& ctx, const ClearArgs& a) {
     WriteDetectionPng(cloud, d, cfg, out / "first_scan_detections.png");
     WriteGreyPng(image, out / "first_image.png");
   };
+  // The last scan is kept: its detections are drawn at the end, and when the boat was not cleared
+  // its cloud is written too, to see why.
+  perception::Cloud last_cloud;
+  perception::DetectResult last_detections;
+  observer.scanned = [&](const perception::Cloud& cloud, const perception::DetectResult& d) {
+    last_cloud = cloud;
+    last_detections = d;
+  };
   observer.tube_located = [&](const hw::Image& image, const perception::TubeMouth& m) {
     WriteTubePng(image, m, out / "tube_mouth.png");
   };
@@ -185,10 +194,14 @@ int Clear(CliContext& ctx, const ClearArgs& a) {
   const double wall_s =
       std::chrono::duration<double>(std::chrono::steady_clock::now() - wall0).count();
   const bool success = r.cleared && in_collector == initial && lost == 0;
+  if (last_cloud.Size() > 0) {
+    WriteDetectionPng(last_cloud, last_detections, cfg, out / "last_scan_detections.png");
+    if (!success) perception::WritePly(last_cloud, out / "last_scan.ply");
+  }
   nlohmann::json pictures = nlohmann::json::array();
   for (const char* p :
        {"first_image.png", "first_scan_detections.png", "tube_mouth.png", "tube_last_view.png",
-        "tube_change.png", "final_state.png", "final_overview.png"}) {
+        "tube_change.png", "last_scan_detections.png", "final_state.png", "final_overview.png"}) {
     if (std::filesystem::exists(out / p)) pictures.push_back(p);
   }
   const double sim_s = cell->world.Time() - sim0;

@@ -613,7 +613,7 @@ bool EndIsFree(const HeightMap& m, const Region& r, const Eigen::Vector3d& c,
 }
 
 std::vector<Detection> FitSide(const HeightMap& m, const Region& r, const hw::PelletConfig& pellet,
-                               const Eigen::Vector3d& axis_guess) {
+                               const Eigen::Vector3d& axis_guess, bool split = true) {
   const double radius = pellet.diameter_m / 2;
   const std::size_t n = r.points.size();
   Eigen::Vector3d a = axis_guess.normalized();
@@ -667,8 +667,57 @@ std::vector<Detection> FitSide(const HeightMap& m, const Region& r, const hw::Pe
     ang_max = std::max(ang_max, ang);
   }
   const double seen_length = t_max - t_min;
+  // Pellets lying end to end make one side region: as many as its length holds. Each part is
+  // fitted on its own, so that pellets beside each other's axis or turned against it are found
+  // too; when a part does not fit, the whole is placed as a row on one axis below.
+  const int parts = std::clamp(static_cast<int>(std::lround(seen_length / pellet.length_m)), 1, 3);
+  if (split && parts > 1 && seen_length > pellet.length_m + 2e-3) {
+    // The parts along the axis between cuts; each cut is moved (by up to 2 mm from an equal
+    // division) to where the parts fit best: the junction of two pellets.
+    const double each = seen_length / parts;
+    const auto fit_part = [&](double from, double to) {
+      Region part;
+      for (std::size_t i = 0; i < n; ++i) {
+        const double t = (r.points[i] - c).dot(a) - t_min;
+        if (t < from || t >= to) continue;
+        part.points.push_back(r.points[i]);
+        part.normals.push_back(r.normals[i]);
+        part.top = std::max(part.top, r.points[i].z());
+      }
+      if (part.points.size() < 20) return std::vector<Detection>{};
+      // The part's own axis: the direction its normals are all square to.
+      Eigen::Matrix3d S = Eigen::Matrix3d::Zero();
+      for (const Eigen::Vector3d& nrm : part.normals) S += nrm * nrm.transpose();
+      const Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> normals(S);
+      return FitSide(m, part, pellet, normals.eigenvectors().col(0), false);
+    };
+    std::vector<Detection> row;
+    double from = 0.0;
+    for (int k = 0; k < parts && static_cast<int>(row.size()) == k; ++k) {
+      if (k == parts - 1) {
+        const std::vector<Detection> last = fit_part(from, seen_length + 1e-9);
+        if (last.size() == 1) row.push_back(last[0]);
+        break;
+      }
+      double best_rms = 1e9;
+      double best_cut = 0.0;
+      std::optional<Detection> best;
+      for (double shift = -2e-3; shift <= 2e-3 + 1e-9; shift += 0.5e-3) {
+        const double cut = (k + 1) * each + shift;
+        const std::vector<Detection> one = fit_part(from, cut);
+        if (one.size() == 1 && one[0].fit_rms_m < best_rms) {
+          best_rms = one[0].fit_rms_m;
+          best_cut = cut;
+          best = one[0];
+        }
+      }
+      if (!best) break;
+      row.push_back(*best);
+      from = best_cut;
+    }
+    if (static_cast<int>(row.size()) == parts) return row;
+  }
   if (rms > 0.5e-3) return {};
-  // Pellets lying end to end on one axis make one side region: as many as its length holds.
   const int count = seen_length > pellet.length_m + 2e-3
                         ? static_cast<int>(std::lround(seen_length / pellet.length_m))
                         : 1;

@@ -166,6 +166,22 @@ TEST(Detect, StackedPelletsTheTopOneFirst) {
   ExpectFound(r, pellets[1], PelletPosture::kLying, 0.5, 2.0);
 }
 
+TEST(Detect, LyingPelletsEndToEndButOffAxisAreTwo) {
+  // As the last two pellets of clearing seed 8: lying end to end, their ends touching, the
+  // second 2.5 mm beside the first's axis and turned 6 deg: one side region that no single
+  // cylinder fits (before, "no region fitted a pellet" and the boat was not cleared).
+  const Eigen::Vector3d a1(std::cos(hw::DegToRad(-10)), std::sin(hw::DegToRad(-10)), 0);
+  const Eigen::Vector3d a2(std::cos(hw::DegToRad(-4)), std::sin(hw::DegToRad(-4)), 0);
+  const Eigen::Vector3d across(-a1.y(), a1.x(), 0);
+  const Truth first{{-100, 30, 6}, a1};
+  const Truth second{first.centre_mm + 7 * a1 + 7 * a2 + 2.5 * across, a2};
+  const DetectResult r = Detect(ScanFromAbove({first, second}), Boat(), kPellet);
+  ASSERT_EQ(r.detections.size(), 2u) << r.empty_reason;
+  // The first's end is half hidden under the second's: its axis comes out about 4 deg off.
+  ExpectFound(r, first, PelletPosture::kLying, 1.0, 5.0);
+  ExpectFound(r, second, PelletPosture::kLying, 1.0, 1.0);
+}
+
 TEST(Detect, BadScansGiveNothingAndSayWhy) {
   EXPECT_EQ(Detect(Cloud{}, Boat(), kPellet).empty_reason, "the scan has no points");
   // Everything outside the boat.

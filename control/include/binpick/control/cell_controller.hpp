@@ -137,6 +137,8 @@ struct ClearObserver {
   std::function<void(const perception::Cloud&, const perception::DetectResult&, const hw::Image&,
                      const perception::CameraModel&)>
       first_scan;
+  /// Every scan, once perceived: the cloud and what was detected in it.
+  std::function<void(const perception::Cloud&, const perception::DetectResult&)> scanned;
   std::function<void(const hw::Image&, const perception::TubeMouth&)> tube_located;
   /// Every later view of the tube (before a drop, and at the end): the image, the mouth found in
   /// it and what changed against the first view; `clear` is the verdict.
