@@ -9,6 +9,9 @@ add_library(binpick_control
   src/grasp_planner.cpp
 )
 add_library(binpick::control ALIAS binpick_control)
+# The twin's configuration: the dry run knows its nominal calibration for a placeholder.
+target_compile_definitions(binpick_control PRIVATE
+  BINPICK_TWIN_CONFIG="${BINPICK_SCENES_DIR}/cell.yaml")
 target_include_directories(binpick_control
   PUBLIC $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>
   PRIVATE src)

@@ -11,6 +11,7 @@
 #include <cstdio>
 #include <filesystem>
 #include <memory>
+#include <optional>
 #include <ostream>
 #include <string>
 
@@ -50,9 +51,14 @@ std::unique_ptr<hw::ScanControlScanner> MakeScanner(const hw::CellConfig& cfg) {
 // Which configured device a discovered one is, if any.
 std::string MatchOf(const hw::CellConfig& cfg, const hw::GigEDeviceInfo& d) {
   const hw::BaslerConfig& b = cfg.camera.basler;
-  if ((!b.address.empty() && b.address == d.address) || (!b.serial.empty() && b.serial == d.serial))
+  if ((!b.address.empty() && b.address == d.address) ||
+      (!b.serial.empty() && b.serial == d.serial)) {
+    if (!b.address.empty() && !b.serial.empty() && (b.address != d.address || b.serial != d.serial))
+      return "camera? camera.basler.address " + b.address + " and serial " + b.serial +
+             " name different devices";
     return "camera (camera.basler." + std::string(b.address == d.address ? "address" : "serial") +
            ")";
+  }
   const hw::ScanControlConfig& s = cfg.scanner.scancontrol;
   if ((!s.address.empty() && s.address == d.address) || (!s.serial.empty() && s.serial == d.serial))
     return "scanner (scanner.scancontrol." +
@@ -76,7 +82,7 @@ int Devices(CliContext& ctx, const std::string& config) {
   bool camera_found = false, scanner_found = false;
   for (const hw::GigEDeviceInfo& d : found) {
     const std::string match = MatchOf(cfg, d);
-    camera_found = camera_found || match.rfind("camera", 0) == 0;
+    camera_found = camera_found || match.rfind("camera (", 0) == 0;
     scanner_found = scanner_found || match.rfind("scanner", 0) == 0;
     std::snprintf(line, sizeof line, "  %-28s serial %-14s %-15s %-10s %s\n",
                   (d.vendor + " " + d.model).c_str(), d.serial.c_str(), d.address.c_str(),
@@ -233,10 +239,11 @@ int DryRun(CliContext& ctx, const hw::CellConfig& cfg, std::chrono::milliseconds
   // The robot: the controller must connect and send its first <Rob>.
   if (cfg.robot.backend == hw::RobotBackend::kKuka) {
     const hw::KukaLinkProbe probe = hw::ProbeKukaLink(cfg.robot.kuka, robot_wait);
-    report("robot", "kuka", false,
-           probe.detail + (probe.detail.ends_with("?") ? " " : "; ") +
-               "and this build has no KUKA RSI driver yet (KukaRobot, PROTOCOL.md): clearing on "
-               "the cell needs it");
+    report("robot", "kuka", probe.framed,
+           probe.detail + (probe.connected ? "; the probe closed the link unanswered, so RSI has "
+                                             "stopped the KRL program: acknowledge it on the "
+                                             "pendant and start it again"
+                                           : ""));
   } else {
     report("robot", "twin", true, "simulated");
   }
@@ -244,7 +251,11 @@ int DryRun(CliContext& ctx, const hw::CellConfig& cfg, std::chrono::milliseconds
   // The camera: open, apply every setting, grab one frame, compare its size with the intrinsics.
   if (cfg.camera.backend == hw::CameraBackend::kBasler) {
     try {
-      auto camera = MakeCamera(cfg);
+      // A software trigger for the check, whatever the cell uses: nothing pulses the line
+      // while the robot stands still.
+      hw::CellConfig check = cfg;
+      check.camera.trigger = hw::TriggerMode::kSoftware;
+      auto camera = MakeCamera(check);
       camera->Configure();
       camera->Activate();
       const hw::Image image = camera->Grab(cfg.camera.basler.timeout);
@@ -279,9 +290,15 @@ int DryRun(CliContext& ctx, const hw::CellConfig& cfg, std::chrono::milliseconds
       const hw::ScannerInfo info = scanner->Info();
       scanner->Deactivate();
       scanner->Cleanup();
+      const auto reflections =
+          got.empty() ? 0L
+                      : std::count_if(got[0].points.begin(), got[0].points.end(),
+                                      [](const hw::ProfilePoint& q) { return q.Valid(); });
       report("scanner", "scancontrol", !got.empty(),
-             info.model + " serial " + info.serial + ": " + std::to_string(got.size()) +
-                 " profiles in 1 s");
+             info.model + " serial " + info.serial + ": " +
+                 (got.empty() ? std::string("no profile within 1 s")
+                              : std::to_string(got.size()) + " profiles read, the first with " +
+                                    std::to_string(reflections) + " points"));
     } catch (const std::exception& e) {
       report("scanner", "scancontrol", false, e.what());
     }
@@ -294,17 +311,34 @@ int DryRun(CliContext& ctx, const hw::CellConfig& cfg, std::chrono::milliseconds
                     cfg.camera.backend == hw::CameraBackend::kBasler ||
                     cfg.scanner.backend == hw::ScannerBackend::kScanControl;
   if (real) {
+    // Placeholders: the identity, or the twin's nominal values that site-example.yaml carries.
+    std::optional<hw::CellConfig> twin;
+    try {
+      twin = hw::LoadCellConfig(BINPICK_TWIN_CONFIG);
+    } catch (const std::exception&) {
+      // without the twin's file only the identity is known to be a placeholder
+    }
     std::string missing;
-    if (IsIdentity(cfg.calibration.X_FlangeTcp)) missing += " X_FlangeTcp";
-    if (IsIdentity(cfg.calibration.X_FlangeCamera)) missing += " X_FlangeCamera";
-    if (IsIdentity(cfg.calibration.X_FlangeScanner)) missing += " X_FlangeScanner";
+    const auto placeholder = [&](const char* key, const hw::Pose& site, const hw::Pose& nominal) {
+      if (IsIdentity(site) || (twin && site.isApprox(nominal, 1e-12)))
+        missing += std::string(" ") + key;
+    };
+    const hw::Calibration nominal = twin ? twin->calibration : hw::Calibration{};
+    placeholder("X_FlangeTcp", cfg.calibration.X_FlangeTcp, nominal.X_FlangeTcp);
+    placeholder("X_FlangeCamera", cfg.calibration.X_FlangeCamera, nominal.X_FlangeCamera);
+    placeholder("X_FlangeScanner", cfg.calibration.X_FlangeScanner, nominal.X_FlangeScanner);
     report("calib", "", missing.empty(),
-           missing.empty()
-               ? "the tool, camera and scanner transforms are set"
-               : "calibration." + missing.substr(1) + " left at the identity: not calibrated");
+           missing.empty() ? "the tool, camera and scanner transforms are the site's own"
+                           : "calibration:" + missing +
+                                 " still the identity or the twin's nominal values: not "
+                                 "calibrated");
+  }
+  if (cfg.robot.backend == hw::RobotBackend::kKuka) {
+    ctx.out << "  Note: this build has no KUKA RSI driver yet (KukaRobot, PROTOCOL.md): binpick "
+               "clear cannot run on the cell until it has.\n";
   }
   if (problems == 0) {
-    ctx.out << "Every device answered: ready.\n";
+    ctx.out << "Every device answered.\n";
     return kExitOk;
   }
   ctx.out << problems << " problem" << (problems == 1 ? "" : "s")
@@ -314,6 +348,34 @@ int DryRun(CliContext& ctx, const hw::CellConfig& cfg, std::chrono::milliseconds
 
 void AddDeviceCommands(CLI::App& app, CliContext& ctx) {
   auto config = std::make_shared<std::string>(hw::DefaultConfigPath().string());
+
+#if !BINPICK_WITH_TWIN
+  // A build without the twin still checks a site's devices; clearing itself needs the KUKA link.
+  struct DryRunArgs {
+    bool dry_run = false;
+    double robot_wait_s = 3.0;
+  };
+  auto dry = std::make_shared<DryRunArgs>();
+  CLI::App* clear = app.add_subcommand(
+      "clear", "Clear a boat (this build: only --dry-run, the check of the configured devices)");
+  clear->add_option("--config", *config, "cell configuration")->capture_default_str();
+  clear->add_flag("--dry-run", dry->dry_run,
+                  "connect to and check every device of --config without moving the robot");
+  clear
+      ->add_option("--robot-wait-s", dry->robot_wait_s,
+                   "with --dry-run: how long the KUKA controller has to connect")
+      ->check(CLI::Range(0.1, 600.0))
+      ->capture_default_str();
+  clear->callback(Guarded(ctx, [&ctx, config, dry] {
+    if (!dry->dry_run) {
+      ctx.err << "binpick clear: this build has neither the twin nor the KUKA RSI driver. Check "
+                 "the devices with --dry-run\n";
+      return static_cast<int>(kExitUsage);
+    }
+    return DryRun(ctx, hw::LoadCellConfig(*config),
+                  std::chrono::milliseconds(std::lround(dry->robot_wait_s * 1e3)));
+  }));
+#endif
 
   CLI::App* devices = app.add_subcommand(
       "devices", "List the GigE Vision devices on the network and which config entry each is");

@@ -329,7 +329,7 @@ void GigECamera::OnConfigure() {
     throw DeviceError(Name() + ": camera.basler.address or camera.basler.serial must be set");
   }
   impl_->Open();
-  spdlog::info("{}: {} serial {} at {}, {}x{} Mono8", Name(), impl_->info.model, impl_->info.serial,
+  spdlog::info("{}: {} serial {} ({}), {}x{} Mono8", Name(), impl_->info.model, impl_->info.serial,
                impl_->Where(), impl_->info.width, impl_->info.height);
 }
 
@@ -376,7 +376,8 @@ Image GigECamera::Grab(std::chrono::milliseconds timeout) {
                                          : nullptr;
     if (!buffer) {
       ++m.stats.timeouts;
-      const std::string silent = m.Probe();
+      // Aravis's heartbeat may already have said so; a register read costs its GVCP timeouts.
+      const std::string silent = m.control_lost ? "control lost" : m.Probe();
       if (!silent.empty()) {
         m.control_lost = true;
         throw TimeoutError(Name() + ": no frame within " + std::to_string(timeout.count()) +

@@ -35,6 +35,17 @@ int MillisecondsLeft(std::chrono::steady_clock::time_point deadline) {
   return left.count() > 0 ? static_cast<int>(left.count()) : 0;
 }
 
+// poll() for one descriptor until the deadline, resumed when a signal interrupts it; true when
+// it is readable.
+bool Readable(int fd, std::chrono::steady_clock::time_point deadline) {
+  for (;;) {
+    pollfd p{fd, POLLIN, 0};
+    const int n = ::poll(&p, 1, MillisecondsLeft(deadline));
+    if (n > 0) return true;
+    if (n == 0 || errno != EINTR) return false;
+  }
+}
+
 std::string Seconds(std::chrono::milliseconds ms) {
   char text[32];
   std::snprintf(text, sizeof text, "%.1f s", std::chrono::duration<double>(ms).count());
@@ -55,9 +66,13 @@ KukaLinkProbe ProbeKukaLink(const KukaLinkConfig& link, std::chrono::millisecond
     return r;
   }
   Fd server(::socket(AF_INET, SOCK_STREAM | SOCK_CLOEXEC, 0));
+  if (server.get() < 0) {
+    r.detail = std::string("cannot open a socket: ") + std::strerror(errno);
+    return r;
+  }
   const int one = 1;
   ::setsockopt(server.get(), SOL_SOCKET, SO_REUSEADDR, &one, sizeof one);
-  if (server.get() < 0 || ::bind(server.get(), reinterpret_cast<sockaddr*>(&addr), sizeof addr) ||
+  if (::bind(server.get(), reinterpret_cast<sockaddr*>(&addr), sizeof addr) ||
       ::listen(server.get(), 4)) {
     r.detail = "cannot listen on " + where + ": " + std::strerror(errno) +
                (errno == EADDRNOTAVAIL ? " (the address is not one of this PC's)"
@@ -74,8 +89,7 @@ KukaLinkProbe ProbeKukaLink(const KukaLinkConfig& link, std::chrono::millisecond
 
   const auto deadline = std::chrono::steady_clock::now() + wait;
   while (!r.connected) {
-    pollfd p{server.get(), POLLIN, 0};
-    if (::poll(&p, 1, MillisecondsLeft(deadline)) <= 0) {
+    if (!Readable(server.get(), deadline)) {
       r.detail = "no controller connected to " + where + " within " + Seconds(wait) +
                  " (expected from " + link.controller_address +
                  "): is the KRL program running and RSI's configuration pointing at this PC?";
@@ -98,8 +112,7 @@ KukaLinkProbe ProbeKukaLink(const KukaLinkConfig& link, std::chrono::millisecond
     std::string data;
     char chunk[4096];
     for (;;) {
-      pollfd c{client.get(), POLLIN, 0};
-      if (::poll(&c, 1, MillisecondsLeft(deadline)) <= 0) {
+      if (!Readable(client.get(), deadline)) {
         r.detail = "the controller at " + std::string(text) + " connected but sent no whole " +
                    "<Rob> document within " + Seconds(wait) + " (" + std::to_string(data.size()) +
                    " bytes came)";

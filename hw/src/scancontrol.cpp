@@ -152,6 +152,15 @@ void ScanControlScanner::OnConfigure() {
                       "can decode");
   }
   model_ = *it;
+  {
+    // A new connection starts clean: whatever was lost or buffered belonged to the last one.
+    std::lock_guard lock(mutex_);
+    lost_.reset();
+    buffer_.clear();
+    last_counter_.reset();
+    stats_ = {};
+    rejected_ = 0;
+  }
   if (!SupportedPointCount(config_.points_per_profile)) {
     throw DeviceError(Name() + ": scanner.points_per_profile " +
                       std::to_string(config_.points_per_profile) +
@@ -199,6 +208,8 @@ void ScanControlScanner::StartAcquisition() {
     if (lost_) throw DeviceError(Name() + ": " + *lost_ + "; clean up and configure again");
     if (acquiring_) return;
     acquiring_ = true;
+    // A new acquisition starts empty, as the device's (and the twin's) does.
+    buffer_.clear();
     last_counter_.reset();
     mapper_.Reset();
     last_arrival_ = clock_->Now();  // the silence is counted from the start
@@ -224,6 +235,11 @@ void ScanControlScanner::StopAcquisition() {
 
 void ScanControlScanner::OnRaw(std::span<const std::uint8_t> raw) {
   const Timestamp arrival = clock_->Now();
+  {
+    // The sensor is not silent while it sends, whether or not what it sends decodes.
+    std::lock_guard lock(mutex_);
+    last_arrival_ = arrival;
+  }
   DecodedProfile decoded;
   try {
     decoded = DecodeScanControlProfile(raw, config_.points_per_profile, model_);
@@ -241,7 +257,6 @@ void ScanControlScanner::OnRaw(std::span<const std::uint8_t> raw) {
   }
   std::lock_guard lock(mutex_);
   if (!acquiring_) return;
-  last_arrival_ = arrival;
   if (last_counter_) {
     const std::uint32_t gap =
         (decoded.counter - *last_counter_ - 1) & (ScanControlLayout::kCounterModulus - 1);
@@ -284,6 +299,13 @@ std::vector<Profile> ScanControlScanner::Read(std::size_t max_profiles,
     if (lost_) throw DeviceError(Name() + ": " + *lost_);
     if (acquiring_) {
       const Timestamp quiet = clock_->Now() - last_arrival_;
+      if (stats_.profiles == 0 && rejected_ >= 20) {
+        throw DeviceError(Name() + ": the sensor sends, but none of its " +
+                          std::to_string(rejected_) + " buffers decodes as " +
+                          std::to_string(config_.points_per_profile) +
+                          "-point profiles: is it in the PROFILE (full set) mode at that "
+                          "resolution?");
+      }
       if (quiet > silence_) {
         char text[200];
         std::snprintf(text, sizeof text,

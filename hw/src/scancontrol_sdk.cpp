@@ -2,6 +2,7 @@
 // The SDK is proprietary and installed by the site; this file is compiled only with
 // -DBINPICK_WITH_SCANCONTROL_SDK=ON, and then against the SDK found on the system. Without it,
 // MakeScanControlSdkTransport() gives a transport whose Connect() says how to get one.
+#include <cctype>
 #include <cstring>
 #include <mutex>
 #include <string>
@@ -45,8 +46,20 @@ class SdkTransport final : public ScanControlTransport {
     std::string chosen = found.front();
     if (!config.address.empty()) {
       chosen.clear();
+      // The address as a whole word of the interface's name: 192.168.1.3 is not 192.168.1.30.
+      const auto names = [&](const std::string& f) {
+        for (std::size_t at = f.find(config.address); at != std::string::npos;
+             at = f.find(config.address, at + 1)) {
+          const std::size_t end = at + config.address.size();
+          const auto part = [](char ch) {
+            return std::isdigit(static_cast<unsigned char>(ch)) || ch == '.';
+          };
+          if ((at == 0 || !part(f[at - 1])) && (end == f.size() || !part(f[end]))) return true;
+        }
+        return false;
+      };
       for (const std::string& f : found)
-        if (f.find(config.address) != std::string::npos) chosen = f;
+        if (chosen.empty() && names(f)) chosen = f;
       if (chosen.empty()) {
         std::string list;
         for (const std::string& f : found) list += (list.empty() ? "" : ", ") + f;
@@ -56,6 +69,15 @@ class SdkTransport final : public ScanControlTransport {
     Check(llt_->SetDeviceInterface(chosen.c_str()), "SetDeviceInterface " + chosen);
     Check(llt_->Connect(), "Connect to " + chosen);
     connected_ = true;
+    try {
+      return Identify(chosen);
+    } catch (...) {
+      Disconnect();  // the scanner stays unconfigured: nothing else would close it
+      throw;
+    }
+  }
+
+  ScanControlIdentity Identify(const std::string& chosen) {
     char name[128] = {};
     char vendor[128] = {};
     Check(llt_->GetDeviceName(name, sizeof name, vendor, sizeof vendor), "GetDeviceName");
@@ -66,7 +88,8 @@ class SdkTransport final : public ScanControlTransport {
     ScanControlIdentity id;
     id.model = name;
     id.address = chosen;
-    // The SDK names a sensor "model_serial" in its device name on the Linux SDK's examples.
+    // Assumed, to check at commissioning: the SDK's device name is the model, then "_" and the
+    // serial. Without an "_" the whole name is the model and a configured serial will not match.
     const std::size_t underscore = id.model.rfind('_');
     if (underscore != std::string::npos) {
       id.serial = id.model.substr(underscore + 1);

@@ -111,7 +111,8 @@ TEST_F(GigECameraTest, ConfiguresTheDeviceAndGrabsFramesOfTheFakesPatternBySoftw
       EXPECT_GT(image.frame_id, last_id);
     }
     last_id = image.frame_id;
-    // Stamped half an exposure (10 ms) after the trigger, on the cell clock.
+    // On the cell clock (not the camera's tick counter): half an exposure (10 ms) after the
+    // trigger, which was sent between `before` and now.
     EXPECT_GE(image.stamp, before + std::chrono::milliseconds(5));
     EXPECT_LE(image.stamp, clock->Now() + std::chrono::milliseconds(5));
   }
@@ -239,6 +240,7 @@ TEST_F(GigECameraTest, ATimeoutWhenTheCameraStopsAndRecoveryWhenItComesBack) {
   ASSERT_EQ(Mismatches(camera->Grab(std::chrono::milliseconds(2000)), 1.0), 0);
 
   fake.Stop();
+  auto t0 = std::chrono::steady_clock::now();
   try {
     camera->Grab(std::chrono::milliseconds(300));
     FAIL() << "a frame from a camera that is gone";
@@ -246,7 +248,11 @@ TEST_F(GigECameraTest, ATimeoutWhenTheCameraStopsAndRecoveryWhenItComesBack) {
     // The software trigger's write goes unanswered (or, had it gone out, the frame's wait would).
     EXPECT_NE(std::string(e.what()).find("does not answer"), std::string::npos) << e.what();
   }
-  // Still gone: the reopen fails and says so.
+  // The grab's 300 ms, and Aravis's GVCP timeouts for the unanswered trigger (about 2.5 s).
+  EXPECT_LT(std::chrono::steady_clock::now() - t0, std::chrono::seconds(4));
+  // Still gone: the reopen fails and says so, after releasing the lost camera and trying to
+  // open it (GVCP timeouts again: about 10 s).
+  t0 = std::chrono::steady_clock::now();
   try {
     camera->Grab(std::chrono::milliseconds(300));
     FAIL();
@@ -254,6 +260,7 @@ TEST_F(GigECameraTest, ATimeoutWhenTheCameraStopsAndRecoveryWhenItComesBack) {
     EXPECT_NE(std::string(e.what()).find("lost, and not back yet"), std::string::npos) << e.what();
   }
 
+  EXPECT_LT(std::chrono::steady_clock::now() - t0, std::chrono::seconds(15));
   fake.Start();
   ASSERT_TRUE(fake.Running());
   const Image image = camera->Grab(std::chrono::milliseconds(2000));

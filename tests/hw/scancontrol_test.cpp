@@ -5,6 +5,7 @@
 #include <cmath>
 #include <cstdint>
 #include <span>
+#include <thread>
 #include <vector>
 
 #include <gtest/gtest.h>
@@ -342,7 +343,15 @@ TEST_F(ScannerFixture, AWrongModelOrSerialIsRefusedAtConfigure) {
   EXPECT_EQ(fake->disconnects, 1);
   EXPECT_EQ(other_model->State(), LifecycleState::kUnconfigured);
   auto other_serial = Make({"scanCONTROL2900-50", "999", "192.168.10.20"});
-  EXPECT_THROW(other_serial->Configure(), DeviceError);
+  try {
+    other_serial->Configure();
+    FAIL();
+  } catch (const DeviceError& e) {
+    EXPECT_STREQ(e.what(),
+                 "scanner: the sensor at 192.168.10.20 has serial 999, "
+                 "scanner.scancontrol.serial is 218020001");
+  }
+  EXPECT_EQ(fake->disconnects, 1);
 }
 
 TEST_F(ScannerFixture, ALostConnectionIsReportedByRead) {
@@ -362,6 +371,79 @@ TEST_F(ScannerFixture, ALostConnectionIsReportedByRead) {
   }
   scanner->StopAcquisition();
   EXPECT_THROW(scanner->StartAcquisition(), DeviceError);
+  // Cleaned up and configured again, it is a new connection that works.
+  scanner->Deactivate();
+  scanner->Cleanup();
+  scanner->Configure();
+  scanner->Activate();
+  scanner->StartAcquisition();
+  fake->profile(Profile(500, 2.0));
+  const auto got = scanner->Read(10, std::chrono::milliseconds(10));
+  ASSERT_EQ(got.size(), 1u);
+  EXPECT_EQ(got[0].counter, 500u);
+  EXPECT_EQ(scanner->Stats().lost_profiles, 0u);
+  EXPECT_EQ(fake->connects, 2);
+}
+
+TEST_F(ScannerFixture, ANewAcquisitionStartsEmptyAndGapsAcrossTheCounterWrapCount) {
+  auto scanner = Make({"scanCONTROL2900-50", "218020001", "192.168.10.20"});
+  scanner->Configure();
+  scanner->Activate();
+  scanner->StartAcquisition();
+  fake->profile(Profile(7, 1.0));  // never read: the next sweep must not see it
+  scanner->StopAcquisition();
+  scanner->StartAcquisition();
+  fake->profile(Profile((1u << 24) - 1, 1.005));
+  fake->profile(Profile(1, 1.015));  // 0 was lost across the wrap
+  const auto got = scanner->Read(10, std::chrono::milliseconds(10));
+  ASSERT_EQ(got.size(), 2u);
+  EXPECT_EQ(got[0].counter, (1u << 24) - 1);
+  EXPECT_EQ(got[1].counter, 1u);
+  EXPECT_EQ(scanner->Stats().lost_profiles, 1u);
+}
+
+TEST_F(ScannerFixture, ASensorWhoseBuffersNeverDecodeIsReportedAsSuch) {
+  auto scanner = Make({"scanCONTROL2900-50", "218020001", "192.168.10.20"});
+  scanner->Configure();
+  scanner->Activate();
+  scanner->StartAcquisition();
+  std::vector<RawPoint> points(320);  // a 320-point sensor configured for 160 points
+  const auto raw = BuildProfile(points, 1, CycleTime(1, 0, 0), CycleTime(1, 1, 0));
+  for (int k = 0; k < 25; ++k) fake->profile(raw);
+  clock->now = clock->now.load() + std::chrono::milliseconds(500);
+  try {
+    scanner->Read(10, std::chrono::milliseconds(1));
+    FAIL();
+  } catch (const DeviceError& e) {
+    EXPECT_NE(std::string(e.what()).find("the sensor sends, but none of its 25 buffers decodes as "
+                                         "160-point profiles"),
+              std::string::npos)
+        << e.what();
+  }
+}
+
+TEST_F(ScannerFixture, ProfilesDeliveredFromTheTransportsThreadAllArriveInOrder) {
+  auto scanner = Make({"scanCONTROL2900-50", "218020001", "192.168.10.20"});
+  scanner->Configure();
+  scanner->Activate();
+  scanner->StartAcquisition();
+  constexpr std::uint32_t kCount = 1000;
+  std::thread producer([&] {
+    for (std::uint32_t c = 0; c < kCount; ++c) {
+      fake->profile(Profile(c, 1.0 + c * 0.005));
+      if (c % 50 == 0) std::this_thread::sleep_for(std::chrono::milliseconds(1));
+    }
+  });
+  std::vector<hw::Profile> got;
+  const auto deadline = std::chrono::steady_clock::now() + std::chrono::seconds(10);
+  while (got.size() < kCount && std::chrono::steady_clock::now() < deadline) {
+    for (hw::Profile& p : scanner->Read(64, std::chrono::milliseconds(50)))
+      got.push_back(std::move(p));
+  }
+  producer.join();
+  ASSERT_EQ(got.size(), kCount);
+  for (std::uint32_t c = 0; c < kCount; ++c) ASSERT_EQ(got[c].counter, c);
+  EXPECT_EQ(scanner->Stats().lost_profiles, 0u);
 }
 
 TEST_F(ScannerFixture, ASilentSensorIsReportedOnceItsSilenceExceedsTheLimit) {

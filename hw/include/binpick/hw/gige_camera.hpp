@@ -51,6 +51,9 @@ struct GigECameraStats {
 /// - No frame in time: Grab checks that the camera still answers. If it does, TimeoutError; if
 ///   it does not, or Aravis reported control lost (heartbeat), the camera is released and
 ///   reopened at the next Grab, with every setting applied again.
+/// A Grab takes at most its timeout while the camera answers; one that finds the camera gone
+/// also waits out Aravis's GVCP timeouts (about 2.5 s for the check, and a few seconds more for
+/// releasing the lost camera and trying to reopen it at the next Grab).
 /// Threading: all calls from one thread (Aravis's heartbeat thread only raises a flag).
 class GigECamera final : public Camera {
  public:
