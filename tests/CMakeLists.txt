@@ -108,7 +108,7 @@ endif()
 # The real-device commands without devices: the dry run lists each missing one and exits 4 within
 # seconds; the grabs refuse a twin configuration; then the camera commands against the fake
 # GigE Vision camera process.
-binpick_cli_test(dry_run_nothing_connected 4 "3 problems: the cell is not ready to clear."
+binpick_cli_test(dry_run_nothing_connected 4 "4 problems: the cell is not ready to clear."
                  clear --config ${BINPICK_SCENES_DIR}/site-example.yaml --dry-run --robot-wait-s 0.5)
 set_tests_properties(cli.dry_run_nothing_connected PROPERTIES TIMEOUT 30)
 binpick_cli_test(camera_grab_needs_basler 3 "camera.backend is twin"
