@@ -459,14 +459,17 @@ std::variant<GraspPlan, GraspRejection> GraspPlanner::PlanGrasp(const perception
   // too, away from what is in the way.
   std::vector<std::pair<Eigen::Vector3d, Eigen::Vector3d>> surfaces{{grasp_point, n}};
   // A slanted pellet also by the surface it was not detected by: its upper end, or the side
-  // facing up (its end may face a wall it leans on).
+  // facing up (its end may face a wall it leans on). The side first: on a side the cup centres
+  // itself on the cylinder's crest, while on an end face it holds the pellet wherever it sealed,
+  // and a slanted end's centre is the least certain of a detection (seed 5 of the clearing
+  // table lost a pellet on the tube's rim, held 0.55 mm off the cup's axis).
   if (d.posture == perception::PelletPosture::kSlanted) {
     const Eigen::Vector3d a_up = axis.z() >= 0 ? axis : -axis;
     if (end_grip) {
       Eigen::Vector3d side_up = Eigen::Vector3d::UnitZ() - a_up.z() * a_up;
       if (side_up.norm() > 1e-6) {
         side_up.normalize();
-        surfaces.emplace_back(d.centre_Base + r * side_up, side_up);
+        surfaces.insert(surfaces.begin(), {d.centre_Base + r * side_up, side_up});
       }
     } else {
       surfaces.emplace_back(d.centre_Base + half * a_up, a_up);
