@@ -79,6 +79,15 @@ int Clear(CliContext& ctx, const ClearArgs& a) {
     return kExitUsage;
   }
   const std::filesystem::path out = PrepareOutputFolder(a.report);
+  // What an earlier run left in the folder would be taken for this run's: a tube change or a last
+  // scan is written only when something went wrong.
+  for (const char* stale :
+       {"report.json", "first_image.png", "first_scan_detections.png", "tube_mouth.png",
+        "tube_last_view.png", "tube_change.png", "last_scan_detections.png", "last_scan.ply",
+        "final_state.png", "final_overview.png"}) {
+    std::error_code ignored;
+    std::filesystem::remove(out / stale, ignored);
+  }
   const auto wall0 = std::chrono::steady_clock::now();
   TwinCellOptions to;
   to.pile = a;
