@@ -300,14 +300,7 @@ void AddClearCommand(CLI::App& app, CliContext& ctx) {
                    "the configured uncertainty)")
       ->expected(2)
       ->check(CLI::Range(-200.0, 200.0));
-  clear->add_flag("--dry-run", a->dry_run,
-                  "connect to and check every device of --config without moving the robot; list "
-                  "what is missing or misconfigured (exit 4 if anything is)");
-  clear
-      ->add_option("--robot-wait-s", a->robot_wait_s,
-                   "with --dry-run: how long the KUKA controller has to connect")
-      ->check(CLI::Range(0.1, 600.0))
-      ->capture_default_str();
+  AddDryRunOptions(*clear, a->dry_run, a->robot_wait_s);
   clear->callback(Guarded(ctx, [&ctx, a] { return Clear(ctx, *a); }));
 }
 

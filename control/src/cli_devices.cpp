@@ -346,6 +346,17 @@ int DryRun(CliContext& ctx, const hw::CellConfig& cfg, std::chrono::milliseconds
   return kExitUnreachable;
 }
 
+void AddDryRunOptions(CLI::App& clear, bool& dry_run, double& robot_wait_s) {
+  clear.add_flag("--dry-run", dry_run,
+                 "connect to and check every device of --config without moving the robot; list "
+                 "what is missing or misconfigured (exit 4 if anything is)");
+  clear
+      .add_option("--robot-wait-s", robot_wait_s,
+                  "with --dry-run: how long the KUKA controller has to connect")
+      ->check(CLI::Range(0.1, 600.0))
+      ->capture_default_str();
+}
+
 void AddDeviceCommands(CLI::App& app, CliContext& ctx) {
   auto config = std::make_shared<std::string>(hw::DefaultConfigPath().string());
 
@@ -359,13 +370,7 @@ void AddDeviceCommands(CLI::App& app, CliContext& ctx) {
   CLI::App* clear = app.add_subcommand(
       "clear", "Clear a boat (this build: only --dry-run, the check of the configured devices)");
   clear->add_option("--config", *config, "cell configuration")->capture_default_str();
-  clear->add_flag("--dry-run", dry->dry_run,
-                  "connect to and check every device of --config without moving the robot");
-  clear
-      ->add_option("--robot-wait-s", dry->robot_wait_s,
-                   "with --dry-run: how long the KUKA controller has to connect")
-      ->check(CLI::Range(0.1, 600.0))
-      ->capture_default_str();
+  AddDryRunOptions(*clear, dry->dry_run, dry->robot_wait_s);
   clear->callback(Guarded(ctx, [&ctx, config, dry] {
     if (!dry->dry_run) {
       ctx.err << "binpick clear: this build has neither the twin nor the KUKA RSI driver. Check "

@@ -42,5 +42,7 @@ namespace binpick::control::internal {
 /// robot (the KUKA controller gets `robot_wait` to connect), prints one line per device and
 /// returns kExitOk when all answered, kExitUnreachable otherwise.
 int DryRun(CliContext& ctx, const hw::CellConfig& cfg, std::chrono::milliseconds robot_wait);
+/// `clear`'s --dry-run and --robot-wait-s, in the twin's clear and in a build without the twin.
+void AddDryRunOptions(CLI::App& clear, bool& dry_run, double& robot_wait_s);
 
 }  // namespace binpick::control::internal

@@ -266,6 +266,14 @@ struct ScannerFixture : ::testing::Test {
   std::shared_ptr<ManualClock> clock = std::make_shared<ManualClock>();
   FakeTransport* fake = nullptr;
 
+  // Configured, active and acquiring, on a sensor that is what the configuration says.
+  std::unique_ptr<ScanControlScanner> Acquiring() {
+    auto scanner = Make({"scanCONTROL2900-50", "218020001", "192.168.10.20"});
+    scanner->Configure();
+    scanner->Activate();
+    scanner->StartAcquisition();
+    return scanner;
+  }
   std::unique_ptr<ScanControlScanner> Make(ScanControlIdentity id) {
     auto transport = std::make_unique<FakeTransport>(std::move(id));
     fake = transport.get();
@@ -316,10 +324,7 @@ TEST_F(ScannerFixture, DeliversDecodedProfilesInOrderOnTheCellClockAndCountsGaps
 }
 
 TEST_F(ScannerFixture, ABufferThatDoesNotDecodeIsCountedAndSkipped) {
-  auto scanner = Make({"scanCONTROL2900-50", "218020001", "192.168.10.20"});
-  scanner->Configure();
-  scanner->Activate();
-  scanner->StartAcquisition();
+  auto scanner = Acquiring();
   auto raw = Profile(1, 1.0);
   raw.resize(100);
   fake->profile(raw);
@@ -355,10 +360,7 @@ TEST_F(ScannerFixture, AWrongModelOrSerialIsRefusedAtConfigure) {
 }
 
 TEST_F(ScannerFixture, ALostConnectionIsReportedByRead) {
-  auto scanner = Make({"scanCONTROL2900-50", "218020001", "192.168.10.20"});
-  scanner->Configure();
-  scanner->Activate();
-  scanner->StartAcquisition();
+  auto scanner = Acquiring();
   fake->profile(Profile(1, 1.0));
   fake->lost("heartbeat timeout");
   // What arrived before the loss is still delivered, then the loss is reported.
@@ -386,10 +388,7 @@ TEST_F(ScannerFixture, ALostConnectionIsReportedByRead) {
 }
 
 TEST_F(ScannerFixture, ANewAcquisitionStartsEmptyAndGapsAcrossTheCounterWrapCount) {
-  auto scanner = Make({"scanCONTROL2900-50", "218020001", "192.168.10.20"});
-  scanner->Configure();
-  scanner->Activate();
-  scanner->StartAcquisition();
+  auto scanner = Acquiring();
   fake->profile(Profile(7, 1.0));  // never read: the next sweep must not see it
   scanner->StopAcquisition();
   scanner->StartAcquisition();
@@ -403,10 +402,7 @@ TEST_F(ScannerFixture, ANewAcquisitionStartsEmptyAndGapsAcrossTheCounterWrapCoun
 }
 
 TEST_F(ScannerFixture, ASensorWhoseBuffersNeverDecodeIsReportedAsSuch) {
-  auto scanner = Make({"scanCONTROL2900-50", "218020001", "192.168.10.20"});
-  scanner->Configure();
-  scanner->Activate();
-  scanner->StartAcquisition();
+  auto scanner = Acquiring();
   std::vector<RawPoint> points(320);  // a 320-point sensor configured for 160 points
   const auto raw = BuildProfile(points, 1, CycleTime(1, 0, 0), CycleTime(1, 1, 0));
   for (int k = 0; k < 25; ++k) fake->profile(raw);
@@ -423,10 +419,7 @@ TEST_F(ScannerFixture, ASensorWhoseBuffersNeverDecodeIsReportedAsSuch) {
 }
 
 TEST_F(ScannerFixture, ProfilesDeliveredFromTheTransportsThreadAllArriveInOrder) {
-  auto scanner = Make({"scanCONTROL2900-50", "218020001", "192.168.10.20"});
-  scanner->Configure();
-  scanner->Activate();
-  scanner->StartAcquisition();
+  auto scanner = Acquiring();
   constexpr std::uint32_t kCount = 1000;
   std::thread producer([&] {
     for (std::uint32_t c = 0; c < kCount; ++c) {
@@ -447,10 +440,7 @@ TEST_F(ScannerFixture, ProfilesDeliveredFromTheTransportsThreadAllArriveInOrder)
 }
 
 TEST_F(ScannerFixture, ASilentSensorIsReportedOnceItsSilenceExceedsTheLimit) {
-  auto scanner = Make({"scanCONTROL2900-50", "218020001", "192.168.10.20"});
-  scanner->Configure();
-  scanner->Activate();
-  scanner->StartAcquisition();
+  auto scanner = Acquiring();
   EXPECT_EQ(scanner->Silence(), std::chrono::milliseconds(1000));
   fake->profile(Profile(1, 1.0));
   EXPECT_EQ(scanner->Read(10, std::chrono::milliseconds(1)).size(), 1u);
@@ -469,10 +459,7 @@ TEST_F(ScannerFixture, ASilentSensorIsReportedOnceItsSilenceExceedsTheLimit) {
 
 TEST_F(ScannerFixture, AFullBufferDropsTheOldestAndCountsThem) {
   config.profile_rate_hz = 5;  // capacity: max(100, 10 s) = 100 profiles
-  auto scanner = Make({"scanCONTROL2900-50", "218020001", "192.168.10.20"});
-  scanner->Configure();
-  scanner->Activate();
-  scanner->StartAcquisition();
+  auto scanner = Acquiring();
   for (std::uint32_t c = 0; c < 130; ++c) fake->profile(Profile(c, 1.0 + c * 0.2));
   const auto got = scanner->Read(1000, std::chrono::milliseconds(1));
   ASSERT_EQ(got.size(), 100u);
