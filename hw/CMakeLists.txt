@@ -10,6 +10,7 @@ add_library(binpick_hw
   src/pose.cpp
   src/pose_history.cpp
   src/robot.cpp
+  src/rsi.cpp
   src/scancontrol.cpp
   src/scancontrol_sdk.cpp
   src/tool.cpp

@@ -8,6 +8,7 @@ add_executable(binpick_unit_tests
   hw/kuka_probe_test.cpp
   hw/pose_history_test.cpp
   hw/pose_test.cpp
+  hw/rsi_test.cpp
   hw/scancontrol_test.cpp
   control/cell_controller_test.cpp
   control/cli_test.cpp
