@@ -6,6 +6,7 @@ add_library(binpick_hw
   src/gige_camera.cpp
   src/kr5.cpp
   src/kuka_probe.cpp
+  src/kuka_robot.cpp
   src/pellet_posture.cpp
   src/pose.cpp
   src/pose_history.cpp

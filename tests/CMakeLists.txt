@@ -6,6 +6,7 @@ add_executable(binpick_unit_tests
   hw/device_test.cpp
   hw/kr5_test.cpp
   hw/kuka_probe_test.cpp
+  hw/kuka_robot_test.cpp
   hw/pose_history_test.cpp
   hw/pose_test.cpp
   hw/rsi_test.cpp

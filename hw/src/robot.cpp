@@ -19,6 +19,8 @@ std::string_view ToString(Command c) {
       return "drop";
     case Command::kCalibrate:
       return "calibrate";
+    case Command::kAcknowledgeFault:
+      return "acknowledge fault";
   }
   return "unknown command";
 }

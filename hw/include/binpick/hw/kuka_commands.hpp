@@ -16,7 +16,14 @@ enum class Command : int {
   kPick = 7,        // approach above the pose in [1..6] by [9] mm, LIN down, suction, LIN up
   kDrop = 9,        // above the pose in [1..6] by [9] mm, LIN down, suction off, LIN up
   kCalibrate = 11,  // visit the taught calibration poses
+  // Extensions (the next odd numbers, PROTOCOL.md's rule):
+  kAcknowledgeFault = 13,  // clear a fault the program holds on (a pellet lost in transit)
 };
+
+/// $SEN_PREA[8] values the KRL program reports on a fault, while it holds still (PROTOCOL.md
+/// names faults but gives them no code; these are binpick's, and krl/ uses the same).
+inline constexpr int kStatusFault = -1;       // an unknown command, one while busy, a 0 mid-command
+inline constexpr int kStatusVacuumLost = -2;  // the vacuum switch dropped while carrying
 
 /// $SEN_PREA indices (1-based, as in KRL) of the values the PC writes and the robot reports.
 inline constexpr int kIndexX = 1;  // [1..6] target pose X Y Z A B C (mm, deg)

@@ -1,0 +1,147 @@
+// The real robot: hw::Robot over KUKA RSI's Ethernet XML channel (PROTOCOL.md). The PC is the
+// TCP server; the KRC connects and sends a <Rob> every 12 ms; the cycle thread answers each with a
+// <Sen> that echoes its IPOC and carries the command of the handshake.
+#pragma once
+
+#include <array>
+#include <atomic>
+#include <chrono>
+#include <condition_variable>
+#include <cstdint>
+#include <memory>
+#include <mutex>
+#include <string>
+#include <thread>
+#include <vector>
+
+#include <binpick/hw/cell_config.hpp>
+#include <binpick/hw/robot.hpp>
+#include <binpick/hw/rsi.hpp>
+
+namespace binpick::hw {
+
+/// Counters of the link, for the log and the tests.
+struct KukaLinkStats {
+  std::uint64_t connections = 0;     // accepted from the controller
+  std::uint64_t refused_peers = 0;   // connections from any other address, closed at once
+  std::uint64_t frames = 0;          // <Rob> documents with an IPOC
+  std::uint64_t answered = 0;        // <Sen> answers sent
+  std::uint64_t empty_frames = 0;    // documents without IPOC (the first after connecting)
+  std::uint64_t malformed = 0;       // documents that did not parse (not answered)
+  std::uint64_t skipped = 0;         // older documents of a read that held several (not answered)
+  std::uint64_t ipoc_backwards = 0;  // an IPOC not above the one before
+  std::uint64_t overflows = 0;       // garbage longer than the framing buffer
+  std::uint64_t silences = 0;        // the controller went quiet: the link was closed
+  std::uint64_t send_failures = 0;   // an answer that could not be sent whole
+};
+
+/// Answer latency of the cycle thread (from the read that completed a <Rob> to its <Sen> sent),
+/// over the last `capacity` answers.
+struct LatencySummary {
+  std::size_t count = 0;
+  std::chrono::nanoseconds p50{}, p99{}, max{};
+};
+
+/// hw::Robot on the cell.
+///
+/// - Configure binds robot.kuka.listen_address:port and starts the cycle thread; it accepts only
+///   robot.kuka.controller_address and answers every <Rob> at once (no allocation, no blocking
+///   wait in the cycle: a fixed framing buffer, stack buffers, try_lock hand-overs).
+/// - The reactions: an empty first frame is skipped; two documents in one read answer the newest
+///   (the older is late anyway) and count the other; a document that does not parse is counted
+///   and not answered (the controller counts it late); an IPOC that does not increase is counted;
+///   a controller silent for `silence` (ten cycles) has its connection closed; a peer from another
+///   address is refused. Each is a line in the log, written by a housekeeping thread, never by the
+///   cycle.
+/// - Execute runs the handshake: parameters and command c, acknowledged with c, done with c + 1,
+///   then 0 and back to 0. Targets are checked against the safety envelope and the joint limits
+///   before anything is sent. A status the command does not expect, or a fault status, ends it with
+///   kFault; a lost link with kDisconnected; the timeout and Stop() write 0, on which the KRL
+///   program holds still.
+/// Threading: as hw::Robot. Poses are published every cycle on the cell clock (host steady clock).
+class KukaRobot final : public Robot {
+ public:
+  KukaRobot(std::string name, const CellConfig& config, std::shared_ptr<const Clock> clock);
+  ~KukaRobot() override;
+
+  CommandResult Execute(const RobotCommand& command, std::chrono::milliseconds timeout) override;
+  void Stop() override;
+  bool AcknowledgeFault(std::string* why) override;
+  RobotState LatestState() const override;
+  PoseHistory PosesBetween(Timestamp begin, Timestamp end) const override;
+  const Kr5Kinematics& Kinematics() const override { return kinematics_; }
+
+  /// The port the server listens on (the configured one, or the one the system chose for 0).
+  int Port() const { return port_.load(); }
+  bool Connected() const { return connected_.load(); }
+  KukaLinkStats LinkStats() const;
+  LatencySummary Latency() const;
+  /// How long the controller may stay silent before its connection is closed.
+  std::chrono::milliseconds Silence() const { return silence_; }
+
+ protected:
+  void OnConfigure() override;
+  void OnActivate() override;
+  void OnDeactivate() override;
+  void OnCleanup() override;
+
+ private:
+  struct Target {  // what the PC writes: $SEN_PREA[1..7, 9, 10]
+    std::array<double, 6> pose{};
+    int command = 0;
+    double parameter = 0.0;
+    double speed = 0.0;
+  };
+  void CycleLoop();
+  void Serve(int client, const std::string& peer);
+  void Answer(int client, const rsi::RobFrame& frame, Timestamp received,
+              std::chrono::steady_clock::time_point read_at);
+  /// A log line from the cycle thread (`warning`: a fault of the link; else information).
+  void Event(bool warning, const char* format, ...) __attribute__((format(printf, 3, 4)));
+  void DrainEvents();
+  void SetTarget(const Target& t);
+  std::optional<std::string> Check(const Pose& X_BaseTcp, const Joints& near) const;
+  CommandResult Handshake(kuka::Command code, const Target& target,
+                          std::chrono::milliseconds timeout);
+
+  CellConfig config_;
+  Kr5Kinematics kinematics_;
+  std::shared_ptr<const Clock> clock_;
+  std::chrono::milliseconds silence_;
+
+  int server_ = -1;
+  std::atomic<int> port_{0};
+  std::atomic<bool> running_{false};
+  std::atomic<bool> connected_{false};
+  std::atomic<bool> stop_requested_{false};
+  std::thread cycle_;
+  std::thread housekeeping_;
+
+  // PC -> cycle thread: the target, taken with try_lock (the cycle keeps its last copy if busy).
+  std::mutex target_mutex_;
+  Target target_;
+  // Cycle thread -> everyone: the state and the pose history (try_lock by the cycle: a cycle
+  // that finds it busy publishes next time).
+  mutable std::mutex state_mutex_;
+  std::condition_variable state_changed_;
+  RobotState state_;
+  Timestamp state_received_{};
+  PoseHistory history_;
+  KukaLinkStats stats_;
+  std::vector<std::int64_t> latencies_ns_;  // a ring, allocated once
+  std::size_t latency_next_ = 0;
+  std::size_t latency_count_ = 0;
+
+  // The cycle's log lines: a fixed ring the housekeeping thread drains into spdlog.
+  static constexpr std::size_t kEvents = 64;
+  std::mutex events_mutex_;
+  struct EventLine {
+    bool warning = false;
+    std::array<char, 200> text{};
+  };
+  std::array<EventLine, kEvents> events_{};
+  std::size_t events_head_ = 0, events_count_ = 0;
+  std::uint64_t events_dropped_ = 0;
+};
+
+}  // namespace binpick::hw

@@ -1,0 +1,515 @@
+#include <algorithm>
+#include <cerrno>
+#include <cmath>
+#include <cstdarg>
+#include <cstdio>
+#include <cstring>
+
+#include <arpa/inet.h>
+#include <netinet/in.h>
+#include <netinet/tcp.h>
+#include <poll.h>
+#include <spdlog/spdlog.h>
+#include <sys/socket.h>
+#include <unistd.h>
+
+#include <binpick/hw/errors.hpp>
+#include <binpick/hw/kuka_robot.hpp>
+
+namespace binpick::hw {
+
+namespace {
+
+std::array<double, 6> KukaArray(const Pose& X) {
+  const KukaPose k = ToKuka(X);
+  return {k.x_mm, k.y_mm, k.z_mm, k.a_deg, k.b_deg, k.c_deg};
+}
+
+Pose FromArray(const std::array<double, 6>& p) {
+  return FromKuka({p[0], p[1], p[2], p[3], p[4], p[5]});
+}
+
+bool IsFault(int status) { return status < 0; }
+
+}  // namespace
+
+KukaRobot::KukaRobot(std::string name, const CellConfig& config, std::shared_ptr<const Clock> clock)
+    : Robot(std::move(name)),
+      config_(config),
+      kinematics_(config.calibration.X_FlangeTcp),
+      clock_(std::move(clock)),
+      silence_(10 * config.robot.kuka.cycle),
+      history_(static_cast<std::size_t>(
+                   std::max<long>(16, config.robot.pose_history / config.robot.kuka.cycle)),
+               std::chrono::duration_cast<Timestamp>(silence_)),
+      latencies_ns_(16384, 0) {}
+
+KukaRobot::~KukaRobot() { ShutdownNoThrow(); }
+
+void KukaRobot::OnConfigure() {
+  const KukaLinkConfig& link = config_.robot.kuka;
+  sockaddr_in addr{};
+  addr.sin_family = AF_INET;
+  addr.sin_port = htons(static_cast<std::uint16_t>(link.port));
+  if (::inet_pton(AF_INET, link.listen_address.c_str(), &addr.sin_addr) != 1) {
+    throw DeviceError(Name() + ": robot.kuka.listen_address '" + link.listen_address +
+                      "' is not an IPv4 address");
+  }
+  sockaddr_in peer{};
+  if (::inet_pton(AF_INET, link.controller_address.c_str(), &peer.sin_addr) != 1) {
+    throw DeviceError(Name() + ": robot.kuka.controller_address '" + link.controller_address +
+                      "' is not an IPv4 address");
+  }
+  const int fd = ::socket(AF_INET, SOCK_STREAM | SOCK_CLOEXEC, 0);
+  if (fd < 0) throw DeviceError(Name() + ": cannot open a socket: " + std::strerror(errno));
+  const int one = 1;
+  ::setsockopt(fd, SOL_SOCKET, SO_REUSEADDR, &one, sizeof one);
+  if (::bind(fd, reinterpret_cast<sockaddr*>(&addr), sizeof addr) != 0 || ::listen(fd, 2) != 0) {
+    const int e = errno;
+    ::close(fd);
+    throw DeviceError(Name() + ": cannot listen on " + link.listen_address + ":" +
+                      std::to_string(link.port) + ": " + std::strerror(e));
+  }
+  socklen_t len = sizeof addr;
+  ::getsockname(fd, reinterpret_cast<sockaddr*>(&addr), &len);
+  server_ = fd;
+  port_ = ntohs(addr.sin_port);
+  running_ = true;
+  cycle_ = std::thread([this] { CycleLoop(); });
+  housekeeping_ = std::thread([this] {
+    while (running_) {
+      DrainEvents();
+      std::this_thread::sleep_for(std::chrono::milliseconds(50));
+    }
+    DrainEvents();
+  });
+  spdlog::info("{}: listening on {}:{} for the controller at {}", Name(), link.listen_address,
+               port_.load(), link.controller_address);
+}
+
+void KukaRobot::OnActivate() {}
+
+void KukaRobot::OnDeactivate() {
+  Stop();
+  SetTarget(Target{});  // command 0: the program waits
+}
+
+void KukaRobot::OnCleanup() {
+  running_ = false;
+  if (cycle_.joinable()) cycle_.join();
+  if (housekeeping_.joinable()) housekeeping_.join();
+  if (server_ >= 0) ::close(server_);
+  server_ = -1;
+  const KukaLinkStats s = LinkStats();
+  spdlog::info(
+      "{}: closed; {} connections, {} frames, {} answered, {} malformed, {} skipped, "
+      "{} empty, {} silences, {} refused",
+      Name(), s.connections, s.frames, s.answered, s.malformed, s.skipped, s.empty_frames,
+      s.silences, s.refused_peers);
+}
+
+void KukaRobot::Event(bool warning, const char* format, ...) {
+  std::unique_lock lock(events_mutex_, std::try_to_lock);
+  if (!lock.owns_lock() || events_count_ == kEvents) {
+    ++events_dropped_;  // a lost log line, never a late answer
+    return;
+  }
+  EventLine& line = events_[(events_head_ + events_count_) % kEvents];
+  line.warning = warning;
+  va_list args;
+  va_start(args, format);
+  std::vsnprintf(line.text.data(), line.text.size(), format, args);
+  va_end(args);
+  ++events_count_;
+}
+
+void KukaRobot::DrainEvents() {
+  std::array<EventLine, kEvents> lines;
+  std::size_t n = 0;
+  std::uint64_t dropped = 0;
+  {
+    std::lock_guard lock(events_mutex_);
+    for (; n < events_count_; ++n) lines[n] = events_[(events_head_ + n) % kEvents];
+    events_head_ = (events_head_ + events_count_) % kEvents;
+    events_count_ = 0;
+    dropped = std::exchange(events_dropped_, 0);
+  }
+  for (std::size_t i = 0; i < n; ++i) {
+    if (lines[i].warning) {
+      spdlog::warn("{}: {}", Name(), lines[i].text.data());
+    } else {
+      spdlog::info("{}: {}", Name(), lines[i].text.data());
+    }
+  }
+  if (dropped) spdlog::warn("{}: {} more link events not logged", Name(), dropped);
+}
+
+void KukaRobot::CycleLoop() {
+  while (running_) {
+    pollfd p{server_, POLLIN, 0};
+    if (::poll(&p, 1, 50) <= 0) continue;
+    sockaddr_in peer{};
+    socklen_t len = sizeof peer;
+    const int client = ::accept4(server_, reinterpret_cast<sockaddr*>(&peer), &len, SOCK_CLOEXEC);
+    if (client < 0) continue;
+    char text[INET_ADDRSTRLEN] = {};
+    ::inet_ntop(AF_INET, &peer.sin_addr, text, sizeof text);
+    if (config_.robot.kuka.controller_address != text) {
+      ::close(client);
+      {
+        std::lock_guard lock(state_mutex_);
+        ++stats_.refused_peers;
+      }
+      Event(true, "refused a connection from %s: only %s is the controller", text,
+            config_.robot.kuka.controller_address.c_str());
+      continue;
+    }
+    const int one = 1;
+    ::setsockopt(client, IPPROTO_TCP, TCP_NODELAY, &one, sizeof one);
+    {
+      std::lock_guard lock(state_mutex_);
+      ++stats_.connections;
+    }
+    Event(false, "the controller %s connected", text);
+    Serve(client, text);
+    ::close(client);
+    connected_ = false;
+    state_changed_.notify_all();
+  }
+}
+
+void KukaRobot::Serve(int client, const std::string& peer) {
+  rsi::Framer framer("</Rob>");
+  char chunk[4096];
+  auto last_frame = std::chrono::steady_clock::now();
+  bool first = true;
+  std::uint64_t last_ipoc = 0;
+  while (running_) {
+    pollfd p{client, POLLIN, 0};
+    const int ready = ::poll(&p, 1, 5);
+    const auto now = std::chrono::steady_clock::now();
+    if (ready <= 0) {
+      if (now - last_frame > silence_) {
+        std::lock_guard lock(state_mutex_);
+        ++stats_.silences;
+        Event(true, "the controller %s sent nothing for %lld ms: closing the link", peer.c_str(),
+              static_cast<long long>(
+                  std::chrono::duration_cast<std::chrono::milliseconds>(now - last_frame).count()));
+        return;
+      }
+      continue;
+    }
+    const ssize_t n = ::recv(client, chunk, sizeof chunk, MSG_DONTWAIT);
+    if (n == 0 || (n < 0 && errno != EAGAIN && errno != EINTR)) {
+      Event(true, "the controller %s closed the link%s", peer.c_str(),
+            framer.Pending() ? " in the middle of a document" : "");
+      return;
+    }
+    if (n < 0) continue;
+    const Timestamp received = clock_->Now();
+    if (!framer.Append({chunk, static_cast<std::size_t>(n)})) {
+      std::lock_guard lock(state_mutex_);
+      stats_.overflows = framer.Overflows();
+      Event(true, "more than %zu bytes without </Rob> from %s: dropped as garbage",
+            std::size_t{16384}, peer.c_str());
+    }
+    // The newest whole document of this read is answered; older ones are late already.
+    rsi::RobFrame newest;
+    bool have = false;
+    while (auto doc = framer.Next()) {
+      rsi::RobFrame f;
+      const rsi::ParseStatus s = rsi::ParseRob(*doc, &f);
+      std::unique_lock lock(state_mutex_, std::try_to_lock);
+      if (s == rsi::ParseStatus::kEmpty) {
+        if (lock.owns_lock()) ++stats_.empty_frames;
+        if (!first) Event(true, "a <Rob> without IPOC from %s, not answered", peer.c_str());
+        continue;
+      }
+      if (s != rsi::ParseStatus::kOk) {
+        if (lock.owns_lock()) ++stats_.malformed;
+        Event(true, "a <Rob> that does not parse (%.*s), not answered: %.*s",
+              static_cast<int>(rsi::ToString(s).size()), rsi::ToString(s).data(),
+              static_cast<int>(std::min<std::size_t>(doc->size(), 60)), doc->data());
+        continue;
+      }
+      if (have && lock.owns_lock()) ++stats_.skipped;
+      newest = f;
+      have = true;
+    }
+    if (!have) continue;
+    first = false;
+    last_frame = now;
+    if (newest.ipoc <= last_ipoc && last_ipoc != 0) {
+      std::unique_lock lock(state_mutex_, std::try_to_lock);
+      if (lock.owns_lock()) ++stats_.ipoc_backwards;
+      Event(true, "IPOC %llu after %llu: not increasing",
+            static_cast<unsigned long long>(newest.ipoc),
+            static_cast<unsigned long long>(last_ipoc));
+    }
+    last_ipoc = newest.ipoc;
+    connected_ = true;
+    Answer(client, newest, received, now);
+  }
+}
+
+void KukaRobot::Answer(int client, const rsi::RobFrame& frame, Timestamp received,
+                       std::chrono::steady_clock::time_point read_at) {
+  {
+    std::unique_lock lock(target_mutex_, std::try_to_lock);
+    static thread_local Target last;
+    if (lock.owns_lock()) last = target_;
+    rsi::SenFrame sen;
+    sen.pose = last.pose;
+    sen.command = last.command;
+    sen.parameter = last.parameter;
+    sen.speed = last.speed;
+    sen.ipoc = frame.ipoc;
+    lock.unlock();
+    char out[512];
+    const std::size_t len = rsi::FormatSen(sen, out);
+    const ssize_t sent = ::send(client, out, len, MSG_NOSIGNAL | MSG_DONTWAIT);
+    const auto answered = std::chrono::steady_clock::now();
+    std::unique_lock state(state_mutex_, std::try_to_lock);
+    if (!state.owns_lock()) return;  // published next cycle
+    if (sent != static_cast<ssize_t>(len)) {
+      ++stats_.send_failures;
+    } else {
+      ++stats_.answered;
+      latencies_ns_[latency_next_] =
+          std::chrono::duration_cast<std::chrono::nanoseconds>(answered - read_at).count();
+      latency_next_ = (latency_next_ + 1) % latencies_ns_.size();
+      latency_count_ = std::min(latency_count_ + 1, latencies_ns_.size());
+    }
+    ++stats_.frames;
+    state_.stamp = received;
+    state_.X_BaseTcp = FromArray(frame.pose);
+    if (frame.has_axes) {
+      for (int i = 0; i < kNumJoints; ++i) state_.joints[i] = DegToRad(frame.axes_deg[i]);
+    }
+    state_.vacuum = frame.vacuum;
+    state_.status = frame.status;
+    state_.fault = IsFault(frame.status);
+    state_received_ = received;
+    if (history_.Empty() || received > history_.End()) history_.Append(received, state_.X_BaseTcp);
+  }
+  state_changed_.notify_all();
+}
+
+void KukaRobot::SetTarget(const Target& t) {
+  std::lock_guard lock(target_mutex_);
+  target_ = t;
+}
+
+KukaLinkStats KukaRobot::LinkStats() const {
+  std::lock_guard lock(state_mutex_);
+  return stats_;
+}
+
+LatencySummary KukaRobot::Latency() const {
+  std::vector<std::int64_t> v;
+  {
+    std::lock_guard lock(state_mutex_);
+    v.assign(latencies_ns_.begin(),
+             latencies_ns_.begin() + static_cast<std::ptrdiff_t>(latency_count_));
+  }
+  LatencySummary s;
+  s.count = v.size();
+  if (v.empty()) return s;
+  std::sort(v.begin(), v.end());
+  const auto at = [&](double q) {
+    return std::chrono::nanoseconds(
+        v[std::min(v.size() - 1, static_cast<std::size_t>(q * static_cast<double>(v.size())))]);
+  };
+  s.p50 = at(0.50);
+  s.p99 = at(0.99);
+  s.max = std::chrono::nanoseconds(v.back());
+  return s;
+}
+
+RobotState KukaRobot::LatestState() const {
+  if (State() == LifecycleState::kUnconfigured) {
+    throw LifecycleError(Name() + ": LatestState needs the robot configured");
+  }
+  std::lock_guard lock(state_mutex_);
+  return state_;
+}
+
+PoseHistory KukaRobot::PosesBetween(Timestamp begin, Timestamp end) const {
+  std::lock_guard lock(state_mutex_);
+  return history_.Between(begin, end);
+}
+
+void KukaRobot::Stop() {
+  stop_requested_ = true;
+  state_changed_.notify_all();
+}
+
+std::optional<std::string> KukaRobot::Check(const Pose& X_BaseTcp, const Joints& near) const {
+  const std::string violation = config_.safety.Violation(X_BaseTcp.translation());
+  if (!violation.empty()) {
+    return "target " + FormatKuka(ToKuka(X_BaseTcp)) +
+           " is outside the safety envelope: " + violation;
+  }
+  const IkResult ik = kinematics_.Inverse(X_BaseTcp, near);
+  if (!ik.Reachable())
+    return "target " + FormatKuka(ToKuka(X_BaseTcp)) + " is unreachable: " + ik.reason;
+  return std::nullopt;
+}
+
+CommandResult KukaRobot::Execute(const RobotCommand& command, std::chrono::milliseconds timeout) {
+  RequireActive("Execute");
+  const RobotState now = LatestState();
+  CommandResult refused;
+  refused.status = CommandStatus::kRefused;
+  refused.state = now;
+  const auto refuse = [&](std::string why) {
+    refused.detail = std::move(why);
+    return refused;
+  };
+  Target t;
+  t.pose = KukaArray(now.X_BaseTcp);
+  const double lin_mm_s = config_.robot.speeds.lin_speed_mps * 1e3;
+  // Every pose the command visits, checked before anything is sent.
+  std::vector<Pose> visits;
+  if (const auto* cam = std::get_if<CameraPoseCommand>(&command)) {
+    visits = {cam->X_BaseTcp};
+    t.pose = KukaArray(cam->X_BaseTcp);
+  } else if (const auto* c = std::get_if<ScanCommand>(&command)) {
+    if (c->length_m == 0 || !(c->speed_mps > 0) || !std::isfinite(c->length_m))
+      return refuse("a scan needs a non-zero length and a positive speed");
+    Pose end = c->X_BaseTcp_start;
+    end.translation().x() += c->length_m;
+    visits = {c->X_BaseTcp_start, end};
+    t.pose = KukaArray(c->X_BaseTcp_start);
+    t.parameter = c->length_m * 1e3;
+    t.speed = c->speed_mps * 1e3;
+  } else if (const auto* pick = std::get_if<PickCommand>(&command)) {
+    if (!(pick->approach_m >= 0)) return refuse("the approach distance must be zero or positive");
+    Pose above = pick->X_BaseTcp_grasp;
+    above.translation() -= pick->approach_m * pick->X_BaseTcp_grasp.linear().col(2);
+    visits = {above, pick->X_BaseTcp_grasp};
+    t.pose = KukaArray(pick->X_BaseTcp_grasp);
+    t.parameter = pick->approach_m * 1e3;
+    t.speed = lin_mm_s;
+  } else if (const auto* drop = std::get_if<DropCommand>(&command)) {
+    if (!(drop->approach_m >= 0))
+      return refuse("the drop's approach distance must be zero or positive");
+    Pose above = drop->X_BaseTcp;
+    above.translation().z() += drop->approach_m;
+    visits = {above, drop->X_BaseTcp};
+    t.pose = KukaArray(drop->X_BaseTcp);
+    t.parameter = drop->approach_m * 1e3;
+    t.speed = lin_mm_s;
+  } else if (std::holds_alternative<HomeCommand>(command)) {
+    if (!config_.robot.home.allFinite()) return refuse("the home position is not set");
+  }
+  for (const Pose& X : visits) {
+    if (const std::optional<std::string> why = Check(X, now.joints)) return refuse(*why);
+  }
+  return Handshake(CodeOf(command), t, timeout);
+}
+
+CommandResult KukaRobot::Handshake(kuka::Command code, const Target& target,
+                                   std::chrono::milliseconds timeout) {
+  const int c = static_cast<int>(code);
+  CommandResult r;
+  stop_requested_ = false;
+  const auto deadline = std::chrono::steady_clock::now() + timeout;
+  const auto fresh = [&] {
+    return connected_.load() && clock_->Now() - state_received_ < silence_;
+  };
+  const auto finish = [&](CommandStatus status, std::string detail) {
+    Target idle = target;
+    idle.command = 0;
+    SetTarget(idle);
+    r.status = status;
+    r.detail = std::move(detail);
+    r.state = LatestState();
+    r.vacuum_lost = r.state.status == kuka::kStatusVacuumLost;
+    return r;
+  };
+  // Waits until `done(state)` holds; a status outside `allowed`, a lost link, the timeout and
+  // Stop() end the wait with the reason.
+  const auto wait = [&](auto done, std::initializer_list<int> allowed,
+                        const char* stage) -> std::optional<CommandResult> {
+    std::unique_lock lock(state_mutex_);
+    for (;;) {
+      if (done(state_)) return std::nullopt;
+      const int s = state_.status;
+      if (std::find(allowed.begin(), allowed.end(), s) == allowed.end()) {
+        lock.unlock();
+        return finish(CommandStatus::kFault,
+                      std::string(kuka::ToString(code)) + ": the robot reported status " +
+                          std::to_string(s) + " " + stage +
+                          (IsFault(s) ? " (a fault; it holds still)" : " (not expected)"));
+      }
+      if (stop_requested_) {
+        lock.unlock();
+        return finish(CommandStatus::kStopped, "stopped on request; the robot holds still");
+      }
+      if (!connected_.load() || clock_->Now() - state_received_ > silence_) {
+        lock.unlock();
+        return finish(
+            CommandStatus::kDisconnected,
+            std::string(kuka::ToString(code)) + ": the link to the controller was lost " + stage);
+      }
+      if (std::chrono::steady_clock::now() > deadline) {
+        lock.unlock();
+        return finish(CommandStatus::kTimeout,
+                      std::string(kuka::ToString(code)) + ": no answer " + stage + " within " +
+                          std::to_string(timeout.count()) + " ms; told the robot to stop");
+      }
+      state_changed_.wait_for(lock, std::chrono::milliseconds(20));
+    }
+  };
+  if (!fresh()) {
+    return finish(CommandStatus::kDisconnected, "the controller is not connected (it connects to " +
+                                                    config_.robot.kuka.listen_address + ":" +
+                                                    std::to_string(port_.load()) + " from " +
+                                                    config_.robot.kuka.controller_address + ")");
+  }
+  {
+    const RobotState s = LatestState();
+    if (s.status != 0 && code != kuka::Command::kAcknowledgeFault) {
+      return finish(CommandStatus::kFault, std::string(kuka::ToString(code)) +
+                                               ": the robot is not idle (status " +
+                                               std::to_string(s.status) + ")");
+    }
+  }
+  Target t = target;
+  t.command = c;
+  SetTarget(t);
+  const int idle_before = LatestState().status;
+  if (auto e = wait([&](const RobotState& s) { return s.status == c || s.status == c + 1; },
+                    {idle_before, 0, c, c + 1}, "before acknowledging")) {
+    return *e;
+  }
+  r.acknowledged = LatestState().stamp;
+  if (auto e = wait([&](const RobotState& s) { return s.status == c + 1; }, {c, c + 1},
+                    "while performing")) {
+    return *e;
+  }
+  r.done = LatestState().stamp;
+  Target idle = t;
+  idle.command = 0;
+  SetTarget(idle);
+  if (auto e = wait([](const RobotState& s) { return s.status == 0; }, {c + 1, 0},
+                    "after done, before returning to idle")) {
+    return *e;
+  }
+  r.status = CommandStatus::kDone;
+  r.state = LatestState();
+  return r;
+}
+
+bool KukaRobot::AcknowledgeFault(std::string* why) {
+  RequireActive("AcknowledgeFault");
+  if (!LatestState().fault) return true;
+  Target t;
+  t.pose = KukaArray(LatestState().X_BaseTcp);
+  const CommandResult r = Handshake(kuka::Command::kAcknowledgeFault, t, std::chrono::seconds(5));
+  if (!r.Ok() && why) *why = r.detail;
+  return r.Ok();
+}
+
+}  // namespace binpick::hw
