@@ -5,6 +5,7 @@ add_executable(binpick_unit_tests
   hw/cell_config_test.cpp
   hw/device_test.cpp
   hw/kr5_test.cpp
+  hw/krl_constants_test.cpp
   hw/kuka_probe_test.cpp
   hw/kuka_robot_test.cpp
   hw/pose_history_test.cpp
@@ -21,7 +22,7 @@ add_executable(binpick_unit_tests
 target_link_libraries(binpick_unit_tests PRIVATE binpick::hw binpick::perception binpick::control binpick_flags
                                                  GTest::gtest GTest::gtest_main)
 target_compile_definitions(binpick_unit_tests PRIVATE
-  BINPICK_SCENES_DIR="${BINPICK_SCENES_DIR}")
+  BINPICK_SCENES_DIR="${BINPICK_SCENES_DIR}" BINPICK_KRL_DIR="${PROJECT_SOURCE_DIR}/krl")
 target_include_directories(binpick_unit_tests PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
 gtest_discover_tests(binpick_unit_tests DISCOVERY_TIMEOUT 60 PROPERTIES LABELS unit)
 
@@ -84,8 +85,11 @@ find_package(benchmark REQUIRED)
 add_executable(binpick_bench
   bench/bench_main.cpp
   bench/kinematics_bench.cpp
+  bench/kuka_bench.cpp
 )
-target_link_libraries(binpick_bench PRIVATE binpick::hw binpick_flags benchmark::benchmark)
+target_link_libraries(binpick_bench PRIVATE binpick::hw binpick::perception binpick_flags
+                                            benchmark::benchmark)
+target_include_directories(binpick_bench PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
 if(BINPICK_WITH_TWIN)
   target_sources(binpick_bench PRIVATE bench/twin_bench.cpp bench/sensor_bench.cpp
                                        bench/perception_bench.cpp bench/pcl_baseline.cpp)
