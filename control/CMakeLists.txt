@@ -34,7 +34,8 @@ target_link_libraries(binpick_control PRIVATE ${LODEPNG_LIBRARY})
 # built; a production build without it simply lacks them.
 if(BINPICK_WITH_TWIN)
   target_sources(binpick_control PRIVATE src/cli_perception.cpp src/cli_scan.cpp src/cli_scene.cpp src/twin_output.cpp
-                                        src/twin_scan.cpp src/twin_cell.cpp src/cli_clear.cpp)
+                                        src/twin_scan.cpp src/twin_cell.cpp src/cli_clear.cpp
+                                        src/cli_krl.cpp)
   target_link_libraries(binpick_control PRIVATE binpick::twin nlohmann_json::nlohmann_json)
   target_compile_definitions(binpick_control PRIVATE BINPICK_WITH_TWIN=1)
 endif()

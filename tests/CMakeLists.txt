@@ -41,6 +41,7 @@ if(BINPICK_WITH_TWIN)
     twin/arm_model_test.cpp
     twin/cell_world_test.cpp
     twin/clear_test.cpp
+    twin/krl_parser_test.cpp
     twin/scan_command_test.cpp
     twin/scene_command_test.cpp
     twin/sim_robot_test.cpp
@@ -50,7 +51,9 @@ if(BINPICK_WITH_TWIN)
   target_link_libraries(binpick_twin_tests PRIVATE binpick::twin binpick::control binpick_flags
                                                    nlohmann_json::nlohmann_json GTest::gtest
                                                    GTest::gtest_main)
-  target_compile_definitions(binpick_twin_tests PRIVATE BINPICK_SCENES_DIR="${BINPICK_SCENES_DIR}")
+  target_compile_definitions(binpick_twin_tests PRIVATE BINPICK_SCENES_DIR="${BINPICK_SCENES_DIR}"
+                             BINPICK_KRL_DIR="${PROJECT_SOURCE_DIR}/krl"
+                             BINPICK_TESTS_DIR="${CMAKE_CURRENT_SOURCE_DIR}")
   # The clearing tests build the twin's cell as binpick clear does (control/src/twin_cell.hpp).
   target_include_directories(binpick_twin_tests PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}
                                                         ${PROJECT_SOURCE_DIR}/control/src)
@@ -127,3 +130,11 @@ add_test(NAME cli.fake_camera
          COMMAND sh ${CMAKE_CURRENT_SOURCE_DIR}/hw/fake_camera_cli.sh $<TARGET_FILE:binpick>
                  ${BINPICK_SCENES_DIR}/site-example.yaml ${CMAKE_CURRENT_BINARY_DIR}/fake_camera)
 set_tests_properties(cli.fake_camera PROPERTIES LABELS cli RESOURCE_LOCK gige_fake TIMEOUT 60)
+
+if(BINPICK_WITH_TWIN)  # the interpreter is the twin's
+binpick_cli_test(krl_check_program 0 "OrientedPickingWithScan.src: ok, 13 routines"
+                 krl check ${PROJECT_SOURCE_DIR}/krl/OrientedPickingWithScan.src
+                 ${PROJECT_SOURCE_DIR}/krl/OrientedPickingWithScan.dat)
+binpick_cli_test(krl_check_unsupported 1 "unsupported.src:4: 'CIRC' is not in the KRL subset"
+                 krl check ${CMAKE_CURRENT_SOURCE_DIR}/twin/krl/unsupported.src)
+endif()

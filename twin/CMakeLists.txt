@@ -5,6 +5,7 @@ add_library(binpick_twin
   src/arm_model.cpp
   src/cell_mjcf.cpp
   src/cell_world.cpp
+  src/krl_parser.cpp
   src/motion.cpp
   src/mujoco_util.cpp
   src/offscreen_renderer.cpp

@@ -49,6 +49,7 @@ int RunCli(const std::vector<std::string>& args, std::ostream& out, std::ostream
   internal::AddSceneCommand(app, ctx);
   internal::AddScanCommand(app, ctx);
   internal::AddClearCommand(app, ctx);
+  internal::AddKrlCommands(app, ctx);
   internal::AddPerceptionCommands(app, ctx);
 #endif
 

@@ -29,6 +29,7 @@ void AddSceneCommand(CLI::App& app, CliContext& ctx);
 void AddScanCommand(CLI::App& app, CliContext& ctx);
 void AddPerceptionCommands(CLI::App& app, CliContext& ctx);
 void AddClearCommand(CLI::App& app, CliContext& ctx);
+void AddKrlCommands(CLI::App& app, CliContext& ctx);
 
 }  // namespace binpick::control::internal
 

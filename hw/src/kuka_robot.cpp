@@ -9,6 +9,8 @@
 #include <netinet/in.h>
 #include <netinet/tcp.h>
 #include <poll.h>
+#include <pthread.h>
+#include <sched.h>
 #include <spdlog/spdlog.h>
 #include <sys/socket.h>
 #include <unistd.h>
@@ -145,6 +147,19 @@ void KukaRobot::DrainEvents() {
 }
 
 void KukaRobot::CycleLoop() {
+  // Real-time priority when the process may have it (root, or CAP_SYS_NICE): the cycle must
+  // answer within the 12 ms whatever perception does on the other core.
+  sched_param priority{};
+  priority.sched_priority = 40;
+  const int e = pthread_setschedparam(pthread_self(), SCHED_FIFO, &priority);
+  if (e != 0) {
+    Event(true,
+          "the cycle thread runs without real-time priority (%s): give binpick "
+          "CAP_SYS_NICE on the cell",
+          std::strerror(e));
+  } else {
+    Event(false, "the cycle thread runs at real-time priority (SCHED_FIFO 40)");
+  }
   while (running_) {
     pollfd p{server_, POLLIN, 0};
     if (::poll(&p, 1, 50) <= 0) continue;

@@ -1,0 +1,778 @@
+#include <algorithm>
+#include <cctype>
+#include <fstream>
+#include <set>
+#include <sstream>
+
+#include <binpick/twin/krl.hpp>
+
+namespace binpick::twin::krl {
+
+namespace {
+
+// ---- Tokens
+// --------------------------------------------------------------------------------------
+
+struct Token {
+  enum class Kind { kName, kNumber, kString, kEnum, kSymbol, kEndOfLine, kEnd };
+  Kind kind = Kind::kEnd;
+  std::string text;  // names and enums upper-cased (KRL is case-blind); symbols as written
+  double number = 0;
+  bool integer = false;
+  int line = 0;
+};
+
+std::string Upper(std::string s) {
+  for (char& c : s) c = static_cast<char>(std::toupper(static_cast<unsigned char>(c)));
+  return s;
+}
+
+bool NameStart(char c) {
+  return std::isalpha(static_cast<unsigned char>(c)) || c == '_' || c == '$';
+}
+bool NameChar(char c) { return std::isalnum(static_cast<unsigned char>(c)) || c == '_'; }
+
+std::vector<Token> Lex(const std::string& text, const std::string& file,
+                       std::vector<std::string>& errors) {
+  std::vector<Token> out;
+  int line = 1;
+  std::size_t i = 0;
+  bool line_start = true;
+  const auto error = [&](const std::string& what) {
+    errors.push_back(file + ":" + std::to_string(line) + ": " + what);
+  };
+  while (i < text.size()) {
+    const char c = text[i];
+    if (c == '\n') {
+      out.push_back({Token::Kind::kEndOfLine, "", 0, false, line});
+      ++line;
+      ++i;
+      line_start = true;
+      continue;
+    }
+    if (c == ' ' || c == '\t' || c == '\r') {
+      ++i;
+      continue;
+    }
+    if (c == ';' || (c == '&' && line_start)) {  // a comment, a fold, a header line
+      while (i < text.size() && text[i] != '\n') ++i;
+      continue;
+    }
+    line_start = false;
+    if (NameStart(c)) {
+      std::size_t j = i + 1;
+      while (j < text.size() && NameChar(text[j])) ++j;
+      out.push_back({Token::Kind::kName, Upper(text.substr(i, j - i)), 0, false, line});
+      i = j;
+      continue;
+    }
+    if (c == '#') {
+      std::size_t j = i + 1;
+      while (j < text.size() && NameChar(text[j])) ++j;
+      if (j == i + 1) {
+        error("'#' without an enumeration value after it");
+      } else {
+        out.push_back({Token::Kind::kEnum, Upper(text.substr(i, j - i)), 0, false, line});
+      }
+      i = j;
+      continue;
+    }
+    if (std::isdigit(static_cast<unsigned char>(c)) ||
+        (c == '.' && i + 1 < text.size() &&
+         std::isdigit(static_cast<unsigned char>(text[i + 1])))) {
+      std::size_t j = i;
+      bool integer = true;
+      while (j < text.size() && std::isdigit(static_cast<unsigned char>(text[j]))) ++j;
+      if (j < text.size() && text[j] == '.') {
+        integer = false;
+        ++j;
+        while (j < text.size() && std::isdigit(static_cast<unsigned char>(text[j]))) ++j;
+      }
+      if (j < text.size() && (text[j] == 'E' || text[j] == 'e')) {
+        std::size_t k = j + 1;
+        if (k < text.size() && (text[k] == '+' || text[k] == '-')) ++k;
+        if (k < text.size() && std::isdigit(static_cast<unsigned char>(text[k]))) {
+          integer = false;
+          j = k;
+          while (j < text.size() && std::isdigit(static_cast<unsigned char>(text[j]))) ++j;
+        }
+      }
+      Token t{Token::Kind::kNumber, text.substr(i, j - i), 0, integer, line};
+      t.number = std::stod(t.text);
+      out.push_back(t);
+      i = j;
+      continue;
+    }
+    if (c == '"') {
+      const std::size_t end = text.find('"', i + 1);
+      const std::size_t eol = text.find('\n', i + 1);
+      if (end == std::string::npos || (eol != std::string::npos && eol < end)) {
+        error("a string without its closing '\"'");
+        i = eol == std::string::npos ? text.size() : eol;
+        continue;
+      }
+      out.push_back({Token::Kind::kString, text.substr(i + 1, end - i - 1), 0, false, line});
+      i = end + 1;
+      continue;
+    }
+    static const char* two[] = {"==", "<>", "<=", ">="};
+    bool matched = false;
+    for (const char* s : two) {
+      if (text.compare(i, 2, s) == 0) {
+        out.push_back({Token::Kind::kSymbol, s, 0, false, line});
+        i += 2;
+        matched = true;
+        break;
+      }
+    }
+    if (matched) continue;
+    if (std::string("=<>+-*/:,.()[]{}").find(c) != std::string::npos) {
+      out.push_back({Token::Kind::kSymbol, std::string(1, c), 0, false, line});
+      ++i;
+      continue;
+    }
+    error(std::string("unexpected character '") + c + "'");
+    ++i;
+  }
+  out.push_back({Token::Kind::kEndOfLine, "", 0, false, line});
+  out.push_back({Token::Kind::kEnd, "", 0, false, line});
+  return out;
+}
+
+// ---- The parser ---------------------------------------------------------------------------------
+
+const std::set<std::string> kTypes = {"INT",    "REAL",  "BOOL", "CHAR", "AXIS",
+                                      "E6AXIS", "FRAME", "POS",  "E6POS"};
+
+// KRL that is not in the subset: named, so that the message says what it is.
+const std::set<std::string> kUnsupported = {
+    "CIRC",   "CIRC_REL", "SPLINE", "ENDSPLINE",  "SPL",
+    "SLIN",   "SCIRC",    "SPTP",   "PTP_SPLINE", "TRIGGER",
+    "GOTO",   "ANIN",     "ANOUT",  "PULSE",      "SIGNAL",
+    "CWRITE", "CREAD",    "COPEN",  "CCLOSE",     "STRUC",
+    "ENUM",   "IMPORT",   "EXT",    "EXTFCT",     "ON_ERROR_PROCEED"};
+
+class ParseError : public std::exception {};
+
+class Parser {
+ public:
+  Parser(std::vector<Token> tokens, std::string file, std::vector<std::string>& errors)
+      : t_(std::move(tokens)), file_(std::move(file)), errors_(errors) {}
+
+  Module Run() {
+    Module m;
+    m.file = file_;
+    SkipEmptyLines();
+    if (Is("DEFDAT")) {
+      ParseData(m);
+    } else {
+      while (!At(Token::Kind::kEnd)) {
+        SkipEmptyLines();
+        if (At(Token::Kind::kEnd)) break;
+        try {
+          Routine r = ParseRoutine();
+          if (m.name.empty()) m.name = r.name;
+          m.routines.push_back(std::move(r));
+        } catch (const ParseError&) {
+          // Resynchronise at the next DEF.
+          while (!At(Token::Kind::kEnd) && !(Is("DEF") || Is("DEFFCT") || Is("GLOBAL"))) Advance();
+        }
+      }
+      if (m.routines.empty() && errors_.empty()) Fail("no DEF in the file");
+    }
+    m.statements = statements_;
+    return m;
+  }
+
+ private:
+  // -- tokens
+  const Token& Peek(std::size_t ahead = 0) const {
+    return t_[std::min(pos_ + ahead, t_.size() - 1)];
+  }
+  bool At(Token::Kind k) const { return Peek().kind == k; }
+  bool Is(const char* word, std::size_t ahead = 0) const {
+    return Peek(ahead).kind == Token::Kind::kName && Peek(ahead).text == word;
+  }
+  bool IsSymbol(const char* s) const {
+    return Peek().kind == Token::Kind::kSymbol && Peek().text == s;
+  }
+  Token Advance() { return t_[pos_ < t_.size() - 1 ? pos_++ : pos_]; }
+  int Line() const { return Peek().line; }
+  [[noreturn]] void Fail(const std::string& what) {
+    errors_.push_back(file_ + ":" + std::to_string(Line()) + ": " + what);
+    throw ParseError{};
+  }
+  std::string Describe(const Token& t) const {
+    switch (t.kind) {
+      case Token::Kind::kEndOfLine:
+        return "the end of the line";
+      case Token::Kind::kEnd:
+        return "the end of the file";
+      case Token::Kind::kString:
+        return "\"" + t.text + "\"";
+      default:
+        return "'" + t.text + "'";
+    }
+  }
+  void Expect(const char* symbol) {
+    if (!IsSymbol(symbol))
+      Fail(std::string("expected '") + symbol + "', found " + Describe(Peek()));
+    Advance();
+  }
+  void ExpectWord(const char* word) {
+    if (!Is(word)) Fail(std::string("expected ") + word + ", found " + Describe(Peek()));
+    Advance();
+  }
+  std::string Name(const char* what) {
+    if (!At(Token::Kind::kName))
+      Fail(std::string("expected ") + what + ", found " + Describe(Peek()));
+    return Advance().text;
+  }
+  void EndOfLine() {
+    if (!At(Token::Kind::kEndOfLine) && !At(Token::Kind::kEnd))
+      Fail("unexpected " + Describe(Peek()) + " at the end of the statement");
+    while (At(Token::Kind::kEndOfLine)) Advance();
+  }
+  void SkipEmptyLines() {
+    while (At(Token::Kind::kEndOfLine)) Advance();
+  }
+  void SkipLine() {
+    while (!At(Token::Kind::kEndOfLine) && !At(Token::Kind::kEnd)) Advance();
+    SkipEmptyLines();
+  }
+
+  // -- files
+  void ParseData(Module& m) {
+    Advance();  // DEFDAT
+    m.is_data = true;
+    m.name = Name("the DEFDAT's name");
+    if (Is("PUBLIC")) Advance();
+    EndOfLine();
+    for (;;) {
+      SkipEmptyLines();
+      if (At(Token::Kind::kEnd)) {
+        errors_.push_back(file_ + ":" + std::to_string(Line()) + ": DEFDAT " + m.name +
+                          " has no ENDDAT");
+        return;
+      }
+      if (Is("ENDDAT")) {
+        Advance();
+        return;
+      }
+      try {
+        for (Decl& d : ParseDecls()) m.data.push_back(std::move(d));
+        EndOfLine();
+      } catch (const ParseError&) {
+        SkipLine();
+      }
+    }
+  }
+
+  Routine ParseRoutine() {
+    Routine r;
+    r.line = Line();
+    if (Is("GLOBAL")) {
+      Advance();
+      r.global = true;
+    }
+    if (Is("DEFFCT")) {
+      Advance();
+      r.function = true;
+      r.return_type = Name("the function's type");
+    } else if (Is("DEF")) {
+      Advance();
+    } else {
+      Fail("expected DEF or DEFFCT, found " + Describe(Peek()));
+    }
+    r.name = Name("the routine's name");
+    Expect("(");
+    while (!IsSymbol(")")) {
+      Param p;
+      p.name = Name("a parameter");
+      if (IsSymbol(":")) {
+        Advance();
+        const std::string dir = Name("IN or OUT");
+        if (dir != "IN" && dir != "OUT") Fail("a parameter is :IN or :OUT, not :" + dir);
+        p.out = dir == "OUT";
+      }
+      r.params.push_back(p);
+      if (IsSymbol(","))
+        Advance();
+      else if (!IsSymbol(")"))
+        Fail("expected ',' or ')' in the parameters, found " + Describe(Peek()));
+    }
+    Advance();
+    EndOfLine();
+    const char* end = r.function ? "ENDFCT" : "END";
+    r.body = ParseBlock({end}, &r);
+    ExpectWord(end);
+    EndOfLine();
+    return r;
+  }
+
+  // DECL [GLOBAL] [CONST] TYPE name[dims] [= value] {, name[dims] [= value]}
+  std::vector<Decl> ParseDecls() {
+    std::vector<Decl> out;
+    const int line = Line();
+    if (Is("DECL")) Advance();
+    if (Is("GLOBAL")) Advance();
+    bool is_const = false;
+    if (Is("CONST")) {
+      Advance();
+      is_const = true;
+    }
+    const std::string type = Name("a type");
+    if (kTypes.count(type) == 0) {
+      Fail("type " + type +
+           " is not in the subset (INT REAL BOOL CHAR AXIS E6AXIS FRAME POS "
+           "E6POS)");
+    }
+    for (;;) {
+      Decl d;
+      d.line = line;
+      d.type = type;
+      d.is_const = is_const;
+      d.name = Name("the declared name");
+      if (IsSymbol("[")) {
+        Advance();
+        for (;;) {
+          if (!At(Token::Kind::kNumber) || !Peek().integer)
+            Fail("an array size must be a whole number");
+          d.dims.push_back(static_cast<int>(Advance().number));
+          if (IsSymbol(",")) {
+            Advance();
+            continue;
+          }
+          Expect("]");
+          break;
+        }
+      }
+      if (IsSymbol("=")) {
+        Advance();
+        d.init = ParseExpr();
+      }
+      out.push_back(std::move(d));
+      if (!IsSymbol(",")) return out;
+      Advance();
+    }
+  }
+
+  bool IsDeclStart() const {
+    if (Is("DECL") || Is("CONST")) return true;
+    return Peek().kind == Token::Kind::kName && kTypes.count(Peek().text) &&
+           Peek(1).kind == Token::Kind::kName;
+  }
+
+  // Statements up to one of the terminator words (left unconsumed).
+  Block ParseBlock(std::initializer_list<const char*> terminators, Routine* routine) {
+    Block block;
+    for (;;) {
+      SkipEmptyLines();
+      if (At(Token::Kind::kEnd)) {
+        std::string names;
+        for (const char* t : terminators) names += (names.empty() ? "" : " or ") + std::string(t);
+        Fail("the file ends before " + names);
+      }
+      for (const char* t : terminators)
+        if (Is(t)) return block;
+      try {
+        if (IsDeclStart()) {
+          if (!routine) Fail("a declaration inside a control structure");
+          for (Decl& d : ParseDecls()) routine->decls.push_back(std::move(d));
+          EndOfLine();
+          continue;
+        }
+        block.push_back(ParseStatement(routine));
+        ++statements_;
+      } catch (const ParseError&) {
+        SkipLine();
+      }
+    }
+  }
+
+  Stmt ParseStatement(Routine* routine) {
+    Stmt s;
+    s.line = Line();
+    const Token& t = Peek();
+    if (t.kind == Token::Kind::kName && kUnsupported.count(t.text)) {
+      Fail("'" + t.text + "' is not in the KRL subset the interpreter runs (PROTOCOL.md)");
+    }
+    if (Is("IF")) {
+      Advance();
+      s.kind = Stmt::Kind::kIf;
+      s.value = ParseExpr();
+      ExpectWord("THEN");
+      EndOfLine();
+      s.body = ParseBlock({"ELSE", "ENDIF"}, nullptr);
+      if (Is("ELSE")) {
+        Advance();
+        EndOfLine();
+        s.other = ParseBlock({"ENDIF"}, nullptr);
+      }
+      ExpectWord("ENDIF");
+    } else if (Is("WHILE")) {
+      Advance();
+      s.kind = Stmt::Kind::kWhile;
+      s.value = ParseExpr();
+      EndOfLine();
+      s.body = ParseBlock({"ENDWHILE"}, nullptr);
+      Advance();
+    } else if (Is("FOR")) {
+      Advance();
+      s.kind = Stmt::Kind::kFor;
+      s.target = Primary();
+      if (s.target->kind != Expr::Kind::kName) Fail("FOR needs a variable");
+      Expect("=");
+      s.value = ParseExpr();
+      ExpectWord("TO");
+      s.extra = ParseExpr();
+      if (Is("STEP")) {
+        Advance();
+        s.step = ParseExpr();
+      }
+      EndOfLine();
+      s.body = ParseBlock({"ENDFOR"}, nullptr);
+      Advance();
+    } else if (Is("REPEAT")) {
+      Advance();
+      s.kind = Stmt::Kind::kRepeat;
+      EndOfLine();
+      s.body = ParseBlock({"UNTIL"}, nullptr);
+      Advance();
+      s.value = ParseExpr();
+    } else if (Is("LOOP")) {
+      Advance();
+      s.kind = Stmt::Kind::kLoop;
+      EndOfLine();
+      s.body = ParseBlock({"ENDLOOP"}, nullptr);
+      Advance();
+    } else if (Is("EXIT")) {
+      Advance();
+      s.kind = Stmt::Kind::kExit;
+    } else if (Is("SWITCH")) {
+      Advance();
+      s.kind = Stmt::Kind::kSwitch;
+      s.value = ParseExpr();
+      EndOfLine();
+      SkipEmptyLines();
+      while (Is("CASE")) {
+        Advance();
+        Stmt::Case c;
+        c.labels.push_back(ParseExpr());
+        while (IsSymbol(",")) {
+          Advance();
+          c.labels.push_back(ParseExpr());
+        }
+        EndOfLine();
+        c.body = ParseBlock({"CASE", "DEFAULT", "ENDSWITCH"}, nullptr);
+        s.cases.push_back(std::move(c));
+      }
+      if (Is("DEFAULT")) {
+        Advance();
+        EndOfLine();
+        s.other = ParseBlock({"ENDSWITCH"}, nullptr);
+      }
+      ExpectWord("ENDSWITCH");
+    } else if (Is("WAIT")) {
+      Advance();
+      if (Is("FOR")) {
+        Advance();
+        s.kind = Stmt::Kind::kWaitFor;
+      } else if (Is("SEC")) {
+        Advance();
+        s.kind = Stmt::Kind::kWaitSec;
+      } else {
+        Fail("expected WAIT FOR or WAIT SEC, found WAIT " + Describe(Peek()));
+      }
+      s.value = ParseExpr();
+    } else if (Is("HALT")) {
+      Advance();
+      s.kind = Stmt::Kind::kHalt;
+    } else if (Is("BRAKE")) {
+      Advance();
+      s.kind = Stmt::Kind::kBrake;
+      if (Is("F")) Advance();
+    } else if (Is("RESUME")) {
+      Advance();
+      s.kind = Stmt::Kind::kResume;
+    } else if (Is("CONTINUE")) {
+      Advance();  // advance-run stop: no meaning in the interpreter, which runs no advance
+      return ParseStatement(routine);
+    } else if (Is("RETURN")) {
+      Advance();
+      s.kind = Stmt::Kind::kReturn;
+      if (!At(Token::Kind::kEndOfLine)) s.value = ParseExpr();
+    } else if (Is("PTP") || Is("LIN") || Is("PTP_REL") || Is("LIN_REL")) {
+      s.kind = Stmt::Kind::kMotion;
+      s.word = Advance().text;
+      s.target = ParseExpr();
+      while (At(Token::Kind::kName) || At(Token::Kind::kEnum)) {
+        const std::string w = Advance().text;
+        if (w == "C_PTP" || w == "C_DIS" || w == "C_VEL" || w == "C_ORI") {
+          // Approximation: run as an exact stop (documented).
+        } else if ((w == "#BASE" || w == "#TOOL") && s.word.ends_with("_REL")) {
+          s.frame = w;
+        } else {
+          Fail("'" + w + "' after " + s.word +
+               " is not in the subset (C_PTP, C_DIS, and #BASE or "
+               "#TOOL after a relative motion)");
+        }
+      }
+    } else if (Is("INTERRUPT") || (Is("GLOBAL") && Is("INTERRUPT", 1))) {
+      if (Is("GLOBAL")) Advance();
+      Advance();
+      if (Is("DECL")) {
+        Advance();
+        s.kind = Stmt::Kind::kInterruptDecl;
+        s.target = ParseExpr();
+        ExpectWord("WHEN");
+        s.value = ParseExpr();
+        ExpectWord("DO");
+        s.extra = Postfix();
+        if (s.extra->kind != Expr::Kind::kCall) Fail("INTERRUPT ... DO needs a routine call");
+      } else if (Is("ON") || Is("OFF") || Is("ENABLE") || Is("DISABLE")) {
+        s.kind = Stmt::Kind::kInterruptOnOff;
+        s.word = Advance().text;
+        if (!At(Token::Kind::kEndOfLine)) s.target = ParseExpr();
+      } else {
+        Fail("expected INTERRUPT DECL, ON, OFF, ENABLE or DISABLE, found INTERRUPT " +
+             Describe(Peek()));
+      }
+    } else if (Is("END") || Is("ENDFCT") || Is("ENDIF") || Is("ENDWHILE") || Is("ENDFOR") ||
+               Is("ENDLOOP") || Is("ENDSWITCH") || Is("ELSE") || Is("UNTIL") || Is("CASE") ||
+               Is("DEFAULT") || Is("DEF") || Is("DEFFCT")) {
+      Fail("'" + Peek().text + "' here does not close or continue anything open");
+    } else {
+      const ExprPtr e = ParseExpr();
+      if (IsSymbol("=")) {
+        if (e->kind != Expr::Kind::kName && e->kind != Expr::Kind::kIndex &&
+            e->kind != Expr::Kind::kMember) {
+          Fail("the left of '=' is not a variable");
+        }
+        Advance();
+        s.kind = Stmt::Kind::kAssign;
+        s.target = e;
+        s.value = ParseExpr();
+      } else if (e->kind == Expr::Kind::kCall) {
+        s.kind = Stmt::Kind::kCall;
+        s.value = e;
+      } else {
+        Fail("a statement must assign or call; " + Describe(Peek()) + " follows the expression");
+      }
+    }
+    EndOfLine();
+    return s;
+  }
+
+  // -- expressions, with KRL's priorities (lowest first): comparisons; OR B_OR; EXOR B_EXOR;
+  // AND B_AND; + -; * /; the geometric ':'; NOT B_NOT and signs.
+  ExprPtr ParseExpr() { return Comparison(); }
+
+  ExprPtr MakeBinary(std::string op, ExprPtr a, ExprPtr b) {
+    auto e = std::make_shared<Expr>();
+    e->kind = Expr::Kind::kBinary;
+    e->line = a->line;
+    e->name = std::move(op);
+    e->args = {std::move(a), std::move(b)};
+    return e;
+  }
+
+  ExprPtr Comparison() {
+    ExprPtr a = Or();
+    while (IsSymbol("==") || IsSymbol("<>") || IsSymbol("<") || IsSymbol("<=") || IsSymbol(">") ||
+           IsSymbol(">=")) {
+      const std::string op = Advance().text;
+      a = MakeBinary(op, a, Or());
+    }
+    return a;
+  }
+  ExprPtr Or() {
+    ExprPtr a = Exor();
+    while (Is("OR") || Is("B_OR")) {
+      const std::string op = Advance().text;
+      a = MakeBinary(op, a, Exor());
+    }
+    return a;
+  }
+  ExprPtr Exor() {
+    ExprPtr a = And();
+    while (Is("EXOR") || Is("B_EXOR")) {
+      const std::string op = Advance().text;
+      a = MakeBinary(op, a, And());
+    }
+    return a;
+  }
+  ExprPtr And() {
+    ExprPtr a = Sum();
+    while (Is("AND") || Is("B_AND")) {
+      const std::string op = Advance().text;
+      a = MakeBinary(op, a, Sum());
+    }
+    return a;
+  }
+  ExprPtr Sum() {
+    ExprPtr a = Product();
+    while (IsSymbol("+") || IsSymbol("-")) {
+      const std::string op = Advance().text;
+      a = MakeBinary(op, a, Product());
+    }
+    return a;
+  }
+  ExprPtr Product() {
+    ExprPtr a = Geometric();
+    while (IsSymbol("*") || IsSymbol("/")) {
+      const std::string op = Advance().text;
+      a = MakeBinary(op, a, Geometric());
+    }
+    return a;
+  }
+  ExprPtr Geometric() {
+    ExprPtr a = Unary();
+    while (IsSymbol(":")) {
+      Advance();
+      a = MakeBinary(":", a, Unary());
+    }
+    return a;
+  }
+  ExprPtr Unary() {
+    if (IsSymbol("-") || IsSymbol("+") || Is("NOT") || Is("B_NOT")) {
+      auto e = std::make_shared<Expr>();
+      e->kind = Expr::Kind::kUnary;
+      e->line = Line();
+      e->name = Advance().text;
+      e->args = {Unary()};
+      return e;
+    }
+    return Postfix();
+  }
+  ExprPtr Postfix() {
+    ExprPtr e = Primary();
+    for (;;) {
+      if (IsSymbol("[")) {
+        Advance();
+        auto x = std::make_shared<Expr>();
+        x->kind = Expr::Kind::kIndex;
+        x->line = e->line;
+        x->args.push_back(e);
+        if (!IsSymbol("]")) {
+          x->args.push_back(ParseExpr());
+          while (IsSymbol(",")) {
+            Advance();
+            x->args.push_back(ParseExpr());
+          }
+        }
+        Expect("]");
+        e = x;
+      } else if (IsSymbol(".")) {
+        Advance();
+        auto x = std::make_shared<Expr>();
+        x->kind = Expr::Kind::kMember;
+        x->line = e->line;
+        x->name = Name("a member name");
+        x->args.push_back(e);
+        e = x;
+      } else if (IsSymbol("(") && e->kind == Expr::Kind::kName) {
+        Advance();
+        auto x = std::make_shared<Expr>();
+        x->kind = Expr::Kind::kCall;
+        x->line = e->line;
+        x->name = e->name;
+        while (!IsSymbol(")")) {
+          x->args.push_back(ParseExpr());
+          if (IsSymbol(","))
+            Advance();
+          else if (!IsSymbol(")"))
+            Fail("expected ',' or ')' in a call, found " + Describe(Peek()));
+        }
+        Advance();
+        e = x;
+      } else {
+        return e;
+      }
+    }
+  }
+  ExprPtr Primary() {
+    auto e = std::make_shared<Expr>();
+    e->line = Line();
+    const Token t = Peek();
+    if (t.kind == Token::Kind::kNumber) {
+      Advance();
+      e->kind = Expr::Kind::kNumber;
+      e->number = t.number;
+      e->integer = t.integer;
+    } else if (t.kind == Token::Kind::kString) {
+      Advance();
+      e->kind = Expr::Kind::kString;
+      e->name = t.text;
+    } else if (t.kind == Token::Kind::kEnum) {
+      Advance();
+      e->kind = Expr::Kind::kEnum;
+      e->name = t.text;
+    } else if (t.kind == Token::Kind::kName) {
+      if (kUnsupported.count(t.text))
+        Fail("'" + t.text + "' is not in the KRL subset the interpreter runs (PROTOCOL.md)");
+      Advance();
+      if (t.text == "TRUE" || t.text == "FALSE") {
+        e->kind = Expr::Kind::kBool;
+        e->number = t.text == "TRUE" ? 1 : 0;
+      } else {
+        e->kind = Expr::Kind::kName;
+        e->name = t.text;
+      }
+    } else if (IsSymbol("(")) {
+      Advance();
+      ExprPtr inner = ParseExpr();
+      Expect(")");
+      return inner;
+    } else if (IsSymbol("{")) {
+      Advance();
+      e->kind = Expr::Kind::kAggregate;
+      if (At(Token::Kind::kName) && Peek(1).kind == Token::Kind::kSymbol && Peek(1).text == ":") {
+        e->name = Advance().text;
+        Advance();
+      }
+      while (!IsSymbol("}")) {
+        e->fields.push_back(Name("a field name"));
+        e->args.push_back(ParseExpr());
+        if (IsSymbol(","))
+          Advance();
+        else if (!IsSymbol("}"))
+          Fail("expected ',' or '}' in an aggregate, found " + Describe(Peek()));
+      }
+      Advance();
+    } else {
+      Fail("expected a value, found " + Describe(t));
+    }
+    return e;
+  }
+
+  std::vector<Token> t_;
+  std::size_t pos_ = 0;
+  std::string file_;
+  std::vector<std::string>& errors_;
+  int statements_ = 0;
+};
+
+}  // namespace
+
+ParseResult Parse(const std::string& text, const std::string& file) {
+  ParseResult r;
+  std::vector<Token> tokens = Lex(text, file, r.errors);
+  Parser parser(std::move(tokens), file, r.errors);
+  r.module = parser.Run();
+  return r;
+}
+
+ParseResult ParseFile(const std::string& path) {
+  std::ifstream in(path, std::ios::binary);
+  if (!in) {
+    ParseResult r;
+    r.errors.push_back(path + ": cannot be read");
+    return r;
+  }
+  std::stringstream text;
+  text << in.rdbuf();
+  return Parse(text.str(), path);
+}
+
+}  // namespace binpick::twin::krl
