@@ -5,7 +5,6 @@ add_library(binpick_hw
   src/device.cpp
   src/gige_camera.cpp
   src/kr5.cpp
-  src/kuka_probe.cpp
   src/kuka_robot.cpp
   src/pellet_posture.cpp
   src/pose.cpp

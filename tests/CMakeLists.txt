@@ -6,7 +6,6 @@ add_executable(binpick_unit_tests
   hw/device_test.cpp
   hw/kr5_test.cpp
   hw/krl_constants_test.cpp
-  hw/kuka_probe_test.cpp
   hw/kuka_robot_test.cpp
   hw/pose_history_test.cpp
   hw/pose_test.cpp
@@ -41,6 +40,7 @@ if(BINPICK_WITH_TWIN)
     twin/arm_model_test.cpp
     twin/cell_world_test.cpp
     twin/clear_test.cpp
+    twin/dry_run_test.cpp
     twin/krl_parser_test.cpp
     twin/scan_command_test.cpp
     twin/scene_command_test.cpp

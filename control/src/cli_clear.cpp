@@ -74,8 +74,9 @@ int Clear(CliContext& ctx, const ClearArgs& a) {
     ctx.err << "binpick clear: " << a.config << " selects real devices (robot "
             << hw::ToString(cfg.robot.backend) << ", camera " << hw::ToString(cfg.camera.backend)
             << ", scanner " << hw::ToString(cfg.scanner.backend)
-            << "); clearing on the cell needs the KUKA RSI driver, which this build does not "
-               "have yet. Check the devices with --dry-run\n";
+            << "); clearing with the real devices is not wired into binpick clear yet (the "
+               "drivers are; the cell's composition comes with the KUKA link's virtual "
+               "controller). Check the devices with --dry-run\n";
     return kExitUsage;
   }
   const std::filesystem::path out = PrepareOutputFolder(a.report);

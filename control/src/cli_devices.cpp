@@ -14,6 +14,7 @@
 #include <optional>
 #include <ostream>
 #include <string>
+#include <thread>
 
 #include <lodepng.h>
 
@@ -21,7 +22,7 @@
 #include <binpick/hw/cell_config.hpp>
 #include <binpick/hw/errors.hpp>
 #include <binpick/hw/gige_camera.hpp>
-#include <binpick/hw/kuka_probe.hpp>
+#include <binpick/hw/kuka_robot.hpp>
 #include <binpick/hw/scancontrol.hpp>
 #include <binpick/perception/cloud.hpp>
 
@@ -236,14 +237,43 @@ int DryRun(CliContext& ctx, const hw::CellConfig& cfg, std::chrono::milliseconds
     problems += ok ? 0 : 1;
   };
 
-  // The robot: the controller must connect and send its first <Rob>.
+  // The robot: the driver itself listens; the controller must connect and its <Rob> documents
+  // be answered. Nothing is commanded: the program keeps waiting for a command.
   if (cfg.robot.backend == hw::RobotBackend::kKuka) {
-    const hw::KukaLinkProbe probe = hw::ProbeKukaLink(cfg.robot.kuka, robot_wait);
-    report("robot", "kuka", probe.framed,
-           probe.detail + (probe.connected ? "; the probe closed the link unanswered, so RSI has "
-                                             "stopped the KRL program: acknowledge it on the "
-                                             "pendant and start it again"
-                                           : ""));
+    try {
+      hw::KukaRobot robot("robot", cfg, std::make_shared<hw::SteadyClock>());
+      robot.Configure();
+      const auto deadline = std::chrono::steady_clock::now() + robot_wait;
+      while (std::chrono::steady_clock::now() < deadline &&
+             (!robot.Connected() || robot.LinkStats().answered < 5))
+        std::this_thread::sleep_for(std::chrono::milliseconds(10));
+      const hw::KukaLinkStats link = robot.LinkStats();
+      if (link.answered >= 5) {
+        const hw::RobotState state = robot.LatestState();
+        report("robot", "kuka", !state.fault,
+               "the controller at " + cfg.robot.kuka.controller_address + " is connected: TCP " +
+                   hw::FormatKuka(hw::ToKuka(state.X_BaseTcp)) + ", status " +
+                   std::to_string(state.status) + (state.fault ? " (a fault)" : "") + ", vacuum " +
+                   (state.vacuum ? "on" : "off") +
+                   "; closing the link stops RSI: acknowledge it on the pendant");
+      } else {
+        std::string why = "no controller connected to " + cfg.robot.kuka.listen_address + ":" +
+                          std::to_string(robot.Port()) + " within " +
+                          std::to_string(robot_wait.count()) + " ms (expected from " +
+                          cfg.robot.kuka.controller_address +
+                          "): is the KRL program running and BinpickRsi.xml pointing at this PC?";
+        if (link.refused_peers > 0)
+          why += " " + std::to_string(link.refused_peers) +
+                 " connection(s) from other addresses "
+                 "were refused";
+        if (link.malformed > 0)
+          why += " " + std::to_string(link.malformed) + " document(s) did not parse";
+        report("robot", "kuka", false, why);
+      }
+      robot.Cleanup();
+    } catch (const std::exception& e) {
+      report("robot", "kuka", false, e.what());
+    }
   } else {
     report("robot", "twin", true, "simulated");
   }
@@ -333,10 +363,6 @@ int DryRun(CliContext& ctx, const hw::CellConfig& cfg, std::chrono::milliseconds
                                  " still the identity or the twin's nominal values: not "
                                  "calibrated");
   }
-  if (cfg.robot.backend == hw::RobotBackend::kKuka) {
-    ctx.out << "  Note: this build has no KUKA RSI driver yet (KukaRobot, PROTOCOL.md): binpick "
-               "clear cannot run on the cell until it has.\n";
-  }
   if (problems == 0) {
     ctx.out << "Every device answered.\n";
     return kExitOk;
@@ -373,8 +399,8 @@ void AddDeviceCommands(CLI::App& app, CliContext& ctx) {
   AddDryRunOptions(*clear, dry->dry_run, dry->robot_wait_s);
   clear->callback(Guarded(ctx, [&ctx, config, dry] {
     if (!dry->dry_run) {
-      ctx.err << "binpick clear: this build has neither the twin nor the KUKA RSI driver. Check "
-                 "the devices with --dry-run\n";
+      ctx.err << "binpick clear: this build has no twin, and clearing with the real devices is "
+                 "not wired into binpick clear yet. Check the devices with --dry-run\n";
       return static_cast<int>(kExitUsage);
     }
     return DryRun(ctx, hw::LoadCellConfig(*config),

@@ -35,6 +35,7 @@ class FakeController {
   std::atomic<bool> vacuum_lost_on_ack{false};
   std::atomic<int> cycles_per_command{5};
   std::chrono::microseconds cycle{12000};
+  int connect_attempts = 1;  // every 20 ms
 
   std::atomic<int> sen_received{0};
   std::atomic<int> ipoc_mismatches{0};
@@ -61,7 +62,16 @@ class FakeController {
     addr.sin_family = AF_INET;
     addr.sin_port = htons(static_cast<std::uint16_t>(port));
     ::inet_pton(AF_INET, "127.0.0.1", &addr.sin_addr);
-    if (::connect(fd, reinterpret_cast<sockaddr*>(&addr), sizeof addr) != 0) {
+    // Like a KRC whose program starts before the PC listens: it tries again for a while.
+    bool connected = false;
+    for (int attempt = 0; attempt < connect_attempts && !done_; ++attempt) {
+      if (::connect(fd, reinterpret_cast<sockaddr*>(&addr), sizeof addr) == 0) {
+        connected = true;
+        break;
+      }
+      std::this_thread::sleep_for(20ms);
+    }
+    if (!connected) {
       ::close(fd);
       return;
     }
