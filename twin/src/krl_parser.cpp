@@ -577,63 +577,25 @@ class Parser {
     return e;
   }
 
-  ExprPtr Comparison() {
-    ExprPtr a = Or();
-    while (IsSymbol("==") || IsSymbol("<>") || IsSymbol("<") || IsSymbol("<=") || IsSymbol(">") ||
-           IsSymbol(">=")) {
-      const std::string op = Advance().text;
-      a = MakeBinary(op, a, Or());
-    }
-    return a;
-  }
-  ExprPtr Or() {
-    ExprPtr a = Exor();
-    while (Is("OR") || Is("B_OR")) {
-      const std::string op = Advance().text;
-      a = MakeBinary(op, a, Exor());
-    }
-    return a;
-  }
-  ExprPtr Exor() {
-    ExprPtr a = And();
-    while (Is("EXOR") || Is("B_EXOR")) {
-      const std::string op = Advance().text;
-      a = MakeBinary(op, a, And());
-    }
-    return a;
-  }
-  ExprPtr And() {
-    ExprPtr a = Sum();
-    while (Is("AND") || Is("B_AND")) {
-      const std::string op = Advance().text;
-      a = MakeBinary(op, a, Sum());
-    }
-    return a;
-  }
-  ExprPtr Sum() {
-    ExprPtr a = Product();
-    while (IsSymbol("+") || IsSymbol("-")) {
-      const std::string op = Advance().text;
-      a = MakeBinary(op, a, Product());
-    }
-    return a;
-  }
-  ExprPtr Product() {
-    ExprPtr a = Geometric();
-    while (IsSymbol("*") || IsSymbol("/")) {
-      const std::string op = Advance().text;
-      a = MakeBinary(op, a, Geometric());
-    }
-    return a;
-  }
-  ExprPtr Geometric() {
-    ExprPtr a = Unary();
-    while (IsSymbol(":")) {
+  // One level of left-associative binary operators: words (OR, AND, ...) or symbols.
+  ExprPtr Level(std::initializer_list<const char*> ops, ExprPtr (Parser::*next)()) {
+    ExprPtr a = (this->*next)();
+    for (;;) {
+      const auto op = std::find_if(ops.begin(), ops.end(), [&](const char* o) {
+        return std::isalpha(static_cast<unsigned char>(o[0])) ? Is(o) : IsSymbol(o);
+      });
+      if (op == ops.end()) return a;
       Advance();
-      a = MakeBinary(":", a, Unary());
+      a = MakeBinary(*op, a, (this->*next)());
     }
-    return a;
   }
+  ExprPtr Comparison() { return Level({"==", "<>", "<", "<=", ">", ">="}, &Parser::Or); }
+  ExprPtr Or() { return Level({"OR", "B_OR"}, &Parser::Exor); }
+  ExprPtr Exor() { return Level({"EXOR", "B_EXOR"}, &Parser::And); }
+  ExprPtr And() { return Level({"AND", "B_AND"}, &Parser::Sum); }
+  ExprPtr Sum() { return Level({"+", "-"}, &Parser::Product); }
+  ExprPtr Product() { return Level({"*", "/"}, &Parser::Geometric); }
+  ExprPtr Geometric() { return Level({":"}, &Parser::Unary); }
   ExprPtr Unary() {
     if (IsSymbol("-") || IsSymbol("+") || Is("NOT") || Is("B_NOT")) {
       auto e = std::make_shared<Expr>();
