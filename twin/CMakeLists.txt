@@ -6,6 +6,7 @@ add_library(binpick_twin
   src/cell_mjcf.cpp
   src/cell_world.cpp
   src/krl_parser.cpp
+  src/krl_interpreter.cpp
   src/motion.cpp
   src/mujoco_util.cpp
   src/offscreen_renderer.cpp

@@ -1,0 +1,93 @@
+// The KRL interpreter of the virtual controller: runs a parsed program (krl.hpp) against a
+// Machine, which executes its motions, owns its inputs and outputs and the sensor channel, and
+// advances time one interpolation cycle at a time. The twin's virtual controller is the Machine
+// of the cell; the tests use a recording fake.
+//
+// Semantics (documented where KRL leaves a choice):
+// - Motions run to their end as exact stops (approximation C_PTP / C_DIS is accepted and not
+//   blended); the interpreter cycles the Machine until the motion is done.
+// - Interrupts are edge-triggered and checked every cycle while the program waits (in a motion,
+//   WAIT FOR, WAIT SEC); the handler runs in the middle of the wait. BRAKE stops the motion in
+//   progress. RESUME ends the handler and every routine called since the declaring one; the
+//   declaring routine goes on after the statement that was running.
+// - Values: INT, REAL, BOOL, CHAR, enums (#NAME), strings, and the structures AXIS, E6AXIS,
+//   POS, E6POS, FRAME as named numeric fields; arrays of any of them, 1-based.
+#pragma once
+
+#include <map>
+#include <memory>
+#include <string>
+#include <utility>
+#include <vector>
+
+#include <binpick/hw/errors.hpp>
+#include <binpick/twin/krl.hpp>
+
+namespace binpick::twin::krl {
+
+/// A run-time error of a KRL program: the message names file, line and what.
+class KrlError : public binpick::Error {
+ public:
+  using binpick::Error::Error;
+};
+
+struct Value {
+  enum class Type { kVoid, kInt, kReal, kBool, kChar, kEnum, kString, kStruct, kArray };
+  Type type = Type::kVoid;
+  double number = 0.0;  // INT, REAL, BOOL (0 or 1), CHAR
+  std::string text;     // ENUM (with '#'), STRING, a structure's type
+  std::vector<std::pair<std::string, double>> fields;  // a structure's members, in order
+  std::vector<Value> elements;                         // an array's, index 1 first
+
+  static Value Int(long v);
+  static Value Real(double v);
+  static Value Bool(bool v);
+  bool Truth() const;
+  double Number() const;  // INT, REAL, BOOL or CHAR as a number
+  double* Field(const std::string& name);
+  const double* Field(const std::string& name) const;
+};
+
+/// The controller the program runs on.
+class Machine {
+ public:
+  virtual ~Machine() = default;
+  /// One interpolation cycle: the motion in progress advances, the sensor channel is exchanged.
+  /// Returns false when the program must stop (the machine says why in Stopped()).
+  virtual bool Cycle() = 0;
+  virtual std::string Stopped() const = 0;
+  virtual double TimeS() const = 0;  // the controller's clock, s
+  /// Starts PTP, LIN, PTP_REL or LIN_REL to `target` (a structure; relative ones in `frame`,
+  /// "#BASE" or "#TOOL"). The interpreter cycles until MotionDone().
+  virtual void StartMotion(const std::string& kind, const Value& target,
+                           const std::string& frame) = 0;
+  virtual bool MotionDone() const = 0;
+  virtual void Brake() = 0;
+  /// System variables ($POS_ACT, $AXIS_ACT, $IN[i], $OUT[i], $SEN_PREA[i], $VEL.CP, ...); index
+  /// 0 for a scalar. Unknown names throw KrlError.
+  virtual Value Read(const std::string& name, int index) = 0;
+  virtual void Write(const std::string& name, int index, const Value& value) = 0;
+  /// Built-in routines (BAS, ST_ETHERNET, ST_ON, ...); false when `name` is not one.
+  virtual bool Call(const std::string& name, std::vector<Value>& args, Value* result) = 0;
+};
+
+class Interpreter {
+ public:
+  /// `program` is the .src; `data` the .dat modules whose declarations are its globals.
+  Interpreter(Module program, std::vector<Module> data, Machine& machine);
+  ~Interpreter();
+  /// Runs the first routine to its END, or until HALT (returns), or the Machine stops it
+  /// (returns). Throws KrlError on a run-time error.
+  void Run();
+  /// Why Run() returned: "end", "halt", or the Machine's reason.
+  const std::string& Outcome() const { return outcome_; }
+  /// A global variable's value (for tests and the virtual controller's logs).
+  Value Global(const std::string& name) const;
+
+ private:
+  struct Impl;
+  std::unique_ptr<Impl> impl_;
+  std::string outcome_;
+};
+
+}  // namespace binpick::twin::krl
