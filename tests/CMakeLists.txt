@@ -43,6 +43,7 @@ if(BINPICK_WITH_TWIN)
     twin/dry_run_test.cpp
     twin/krl_interpreter_test.cpp
     twin/krl_parser_test.cpp
+    twin/virtual_controller_test.cpp
     twin/scan_command_test.cpp
     twin/scene_command_test.cpp
     twin/sim_robot_test.cpp

@@ -7,6 +7,7 @@ add_library(binpick_twin
   src/cell_world.cpp
   src/krl_parser.cpp
   src/krl_interpreter.cpp
+  src/virtual_controller.cpp
   src/motion.cpp
   src/mujoco_util.cpp
   src/offscreen_renderer.cpp

@@ -1,0 +1,170 @@
+// The real driver, the real KRL program and the virtual controller together over loopback: the
+// PC's KukaRobot commands, krl/OrientedPickingWithScan.src runs in the interpreter, the arm moves
+// at the KR 5's speeds.
+#include <atomic>
+#include <thread>
+
+#include <gtest/gtest.h>
+#include <netinet/in.h>
+#include <sys/socket.h>
+#include <unistd.h>
+
+#include <binpick/hw/kuka_robot.hpp>
+#include <binpick/twin/virtual_controller.hpp>
+
+#include "test_config.hpp"
+
+namespace binpick::twin {
+namespace {
+
+using namespace std::chrono_literals;
+
+struct KukaTwin : ::testing::Test {
+  hw::CellConfig cfg = [] {
+    hw::CellConfig c = test::Config();
+    c.robot.backend = hw::RobotBackend::kKuka;
+    c.robot.kuka.listen_address = "127.0.0.1";
+    c.robot.kuka.controller_address = "127.0.0.1";
+    c.robot.kuka.port = 0;
+    return c;
+  }();
+  hw::KukaRobot robot{"robot", cfg, std::make_shared<hw::SteadyClock>()};
+  std::unique_ptr<VirtualController> controller;
+
+  void Start(VirtualControllerOptions o = {}) {
+    robot.Configure();
+    robot.Activate();
+    o.pc_port = robot.Port();
+    controller = std::make_unique<VirtualController>(cfg, o);
+    krl::ParseResult src = krl::ParseFile(BINPICK_KRL_DIR "/OrientedPickingWithScan.src");
+    krl::ParseResult dat = krl::ParseFile(BINPICK_KRL_DIR "/OrientedPickingWithScan.dat");
+    ASSERT_TRUE(src.Ok() && dat.Ok());
+    controller->Start(src.module, {dat.module});
+    for (int i = 0; i < 400 && !(robot.Connected() && robot.LinkStats().answered > 2); ++i)
+      std::this_thread::sleep_for(5ms);
+    ASSERT_TRUE(robot.Connected()) << controller->Outcome();
+  }
+  void TearDown() override {
+    if (controller) controller->Stop();
+  }
+};
+
+TEST_F(KukaTwin, TheProgramCarriesOutTheDriversCommands) {
+  Start();
+  hw::CommandResult r = robot.Execute(hw::CameraPoseCommand{cfg.robot.X_BaseTcp_camera_home}, 30s);
+  ASSERT_EQ(r.status, hw::CommandStatus::kDone) << r.detail << " / " << controller->Outcome();
+  EXPECT_LT(
+      (robot.LatestState().X_BaseTcp.translation() - cfg.robot.X_BaseTcp_camera_home.translation())
+          .norm(),
+      1e-4);
+  EXPECT_GT(r.done, r.acknowledged);
+
+  const hw::Pose grasp = hw::FromKuka({700, 10, 160, 180, 0, 180});
+  r = robot.Execute(hw::PickCommand{grasp, 0.05}, 30s);
+  ASSERT_EQ(r.status, hw::CommandStatus::kDone) << r.detail << " / " << controller->Outcome();
+  EXPECT_TRUE(r.state.vacuum);  // the kinematic cup seals at once
+  // Back up at the approach: 50 mm above the grasp along the tool's axis (down).
+  EXPECT_NEAR(robot.LatestState().X_BaseTcp.translation().z(), 0.210, 1e-4);
+
+  r = robot.Execute(hw::DropCommand{hw::FromKuka({520, 380, 175, 180, 0, 180}), 0.05}, 30s);
+  ASSERT_EQ(r.status, hw::CommandStatus::kDone) << r.detail << " / " << controller->Outcome();
+  EXPECT_FALSE(r.state.vacuum);
+
+  r = robot.Execute(hw::HomeCommand{}, 30s);
+  ASSERT_EQ(r.status, hw::CommandStatus::kDone) << r.detail;
+  EXPECT_LT((controller->Joints() - cfg.robot.home).norm(), 1e-6);
+  EXPECT_EQ(controller->LateAnswers(), 0);
+  EXPECT_EQ(robot.LinkStats().malformed, 0u);
+}
+
+TEST_F(KukaTwin, APelletLostOnTheWayIsAFaultTheDriverAcknowledges) {
+  VirtualControllerOptions o;
+  // The cup seals, and lets go on the way to the tube (once the TCP is past X 620 mm).
+  const hw::Kr5Kinematics kinematics(cfg.calibration.X_FlangeTcp);
+  o.on_cycle = [kinematics](const hw::Joints& q, bool suction) {
+    return suction && kinematics.Forward(q).translation().x() > 0.62;
+  };
+  Start(o);
+  hw::CommandResult r =
+      robot.Execute(hw::PickCommand{hw::FromKuka({700, 10, 160, 180, 0, 180}), 0.05}, 30s);
+  ASSERT_EQ(r.status, hw::CommandStatus::kDone) << r.detail;
+  ASSERT_TRUE(r.state.vacuum);
+  r = robot.Execute(hw::DropCommand{hw::FromKuka({520, 380, 175, 180, 0, 180}), 0.05}, 30s);
+  EXPECT_EQ(r.status, hw::CommandStatus::kFault) << r.detail;
+  EXPECT_TRUE(r.vacuum_lost);
+  std::string why;
+  EXPECT_TRUE(robot.AcknowledgeFault(&why)) << why;
+  r = robot.Execute(hw::HomeCommand{}, 30s);
+  EXPECT_EQ(r.status, hw::CommandStatus::kDone) << r.detail;
+}
+
+TEST_F(KukaTwin, WhenThePcGoesTheProgramStops) {
+  Start();
+  robot.Deactivate();
+  robot.Cleanup();
+  for (int i = 0; i < 400 && controller->Outcome().empty(); ++i) std::this_thread::sleep_for(5ms);
+  EXPECT_NE(controller->Outcome().find("the PC closed the RSI connection"), std::string::npos)
+      << controller->Outcome();
+}
+
+}  // namespace
+}  // namespace binpick::twin
+
+namespace binpick::twin {
+namespace {
+
+// A PC that accepts the connection and reads, but never answers.
+struct SilentPc {
+  int server = -1, port = 0, client = -1;
+  std::thread thread;
+  std::atomic<bool> done{false};
+  SilentPc() {
+    server = ::socket(AF_INET, SOCK_STREAM, 0);
+    sockaddr_in a{};
+    a.sin_family = AF_INET;
+    a.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
+    ::bind(server, reinterpret_cast<sockaddr*>(&a), sizeof a);
+    ::listen(server, 1);
+    socklen_t len = sizeof a;
+    ::getsockname(server, reinterpret_cast<sockaddr*>(&a), &len);
+    port = ntohs(a.sin_port);
+    thread = std::thread([this] {
+      client = ::accept(server, nullptr, nullptr);
+      char sink[4096];
+      while (!done && ::recv(client, sink, sizeof sink, 0) > 0) {
+      }
+    });
+  }
+  ~SilentPc() {
+    done = true;
+    ::shutdown(client, SHUT_RDWR);
+    ::shutdown(server, SHUT_RDWR);
+    thread.join();
+    ::close(client);
+    ::close(server);
+  }
+};
+
+TEST(VirtualControllerTiming, InRealTimeLateAnswersStopTheProgramLikeRsi) {
+  SilentPc pc;
+  VirtualControllerOptions o;
+  o.pc_port = pc.port;
+  o.lock_step = false;
+  o.max_late = 10;
+  VirtualController controller(test::Config(), o);
+  krl::ParseResult src = krl::ParseFile(BINPICK_KRL_DIR "/OrientedPickingWithScan.src");
+  krl::ParseResult dat = krl::ParseFile(BINPICK_KRL_DIR "/OrientedPickingWithScan.dat");
+  const auto t0 = std::chrono::steady_clock::now();
+  controller.Start(src.module, {dat.module});
+  for (int i = 0; i < 400 && controller.Outcome().empty(); ++i) std::this_thread::sleep_for(5ms);
+  const double wall_s =
+      std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  EXPECT_EQ(controller.Outcome(), "ERX: Defined timeout limit was reached (11 late answers)");
+  EXPECT_EQ(controller.LateAnswers(), 11);
+  // Eleven cycles of 12 ms in real time: a seventh of a second or so, not seconds.
+  EXPECT_GT(wall_s, 0.12);
+  EXPECT_LT(wall_s, 1.5);
+}
+
+}  // namespace
+}  // namespace binpick::twin

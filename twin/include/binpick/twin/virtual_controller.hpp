@@ -1,0 +1,79 @@
+// The virtual KUKA controller: plays the KRC on loopback. It runs krl/'s program through the KRL
+// interpreter, executes its motions at the KR 5's speeds (twin::Motion), and speaks RSI to the
+// PC's driver (hw::KukaRobot) like a KRC2: it connects, sends a <Rob> every 12 ms of its clock,
+// takes the PC's <Sen>, counts late answers and stops the program past the limit.
+//
+// Modes: lock-step (the default) waits for each answer before the next cycle, so that a twin
+// faster than real time stays deterministic; real-time gives each answer the 12 ms of wall time
+// and counts it late after that.
+//
+// The arm here is kinematic: the joints follow the interpolator, and the cup seals as soon as
+// suction is on unless a hook says otherwise. A hook couples it to a world (the CellWorld).
+#pragma once
+
+#include <atomic>
+#include <chrono>
+#include <functional>
+#include <memory>
+#include <string>
+#include <thread>
+
+#include <binpick/hw/cell_config.hpp>
+#include <binpick/hw/kr5.hpp>
+#include <binpick/twin/krl.hpp>
+#include <binpick/twin/krl_interpreter.hpp>
+
+namespace binpick::twin {
+
+struct VirtualControllerOptions {
+  std::string pc_address = "127.0.0.1";     // the PC's server (robot.kuka.listen_address)
+  int pc_port = 49152;                      // robot.kuka.port
+  std::string local_address = "127.0.0.1";  // the address the controller connects from
+  double cycle_s = 0.012;                   // RSI's interpolation cycle
+  bool lock_step = true;
+  int max_late = 10;   // late answers (in a row) before RSI stops the program
+  int vacuum_out = 1;  // $OUT of the suction valve (the .dat's VAC_OUT)
+  int vacuum_in = 1;   // $IN of the vacuum switch (VAC_IN)
+  /// Each cycle: the joints reached and whether suction is on; returns the vacuum switch. By
+  /// default the cup seals at once.
+  std::function<bool(const hw::Joints& q, bool suction)> on_cycle;
+};
+
+class VirtualController final : public krl::Machine {
+ public:
+  VirtualController(const hw::CellConfig& config, VirtualControllerOptions options);
+  ~VirtualController() override;
+
+  /// Runs the program (and its .dat) on a thread of its own.
+  void Start(krl::Module program, std::vector<krl::Module> data);
+  /// Stops the program at its next cycle and joins the thread.
+  void Stop();
+  /// Why the program ended ("" while it runs).
+  std::string Outcome() const;
+  int LateAnswers() const { return late_total_.load(); }
+  hw::Joints Joints() const;
+
+  // krl::Machine
+  bool Cycle() override;
+  std::string Stopped() const override { return stopped_; }
+  double TimeS() const override { return time_s_; }
+  void StartMotion(const std::string& kind, const krl::Value& target,
+                   const std::string& frame) override;
+  bool MotionDone() const override;
+  void Brake() override;
+  krl::Value Read(const std::string& name, int index) override;
+  void Write(const std::string& name, int index, const krl::Value& value) override;
+  bool Call(const std::string& name, std::vector<krl::Value>& args, krl::Value* result) override;
+
+ private:
+  struct Impl;
+  std::unique_ptr<Impl> impl_;
+  std::thread thread_;
+  std::atomic<bool> stop_{false};
+  std::atomic<int> late_total_{0};
+  std::string stopped_;
+  double time_s_ = 0.0;
+  std::chrono::steady_clock::time_point next_tick_{};
+};
+
+}  // namespace binpick::twin
