@@ -134,7 +134,7 @@ void KukaRobot::DrainEvents() {
     for (; n < events_count_; ++n) lines[n] = events_[(events_head_ + n) % kEvents];
     events_head_ = (events_head_ + events_count_) % kEvents;
     events_count_ = 0;
-    dropped = std::exchange(events_dropped_, 0);
+    dropped = events_dropped_.exchange(0);
   }
   for (std::size_t i = 0; i < n; ++i) {
     if (lines[i].warning) {
@@ -355,6 +355,7 @@ PoseHistory KukaRobot::PosesBetween(Timestamp begin, Timestamp end) const {
 }
 
 void KukaRobot::Stop() {
+  if (!executing_) return;  // nothing runs: nothing to stop
   stop_requested_ = true;
   state_changed_.notify_all();
 }
@@ -373,6 +374,13 @@ std::optional<std::string> KukaRobot::Check(const Pose& X_BaseTcp, const Joints&
 
 CommandResult KukaRobot::Execute(const RobotCommand& command, std::chrono::milliseconds timeout) {
   RequireActive("Execute");
+  // From here a Stop() counts, also one that comes while the targets are being checked.
+  stop_requested_ = false;
+  executing_ = true;
+  struct Done {
+    std::atomic<bool>& flag;
+    ~Done() { flag = false; }
+  } done{executing_};
   const RobotState now = LatestState();
   CommandResult refused;
   refused.status = CommandStatus::kRefused;
@@ -428,9 +436,10 @@ CommandResult KukaRobot::Handshake(kuka::Command code, const Target& target,
                                    std::chrono::milliseconds timeout) {
   const int c = static_cast<int>(code);
   CommandResult r;
-  stop_requested_ = false;
-  const auto deadline = std::chrono::steady_clock::now() + timeout;
+  // Timeouts on the cell clock (hw::Robot): host time on the cell, simulated time in the twin.
+  const Timestamp deadline = clock_->Now() + std::chrono::duration_cast<Timestamp>(timeout);
   const auto fresh = [&] {
+    std::lock_guard lock(state_mutex_);
     return connected_.load() && clock_->Now() - state_received_ < silence_;
   };
   const auto finish = [&](CommandStatus status, std::string detail) {
@@ -439,13 +448,21 @@ CommandResult KukaRobot::Handshake(kuka::Command code, const Target& target,
     SetTarget(idle);
     r.status = status;
     r.detail = std::move(detail);
+    if (status == CommandStatus::kStopped || status == CommandStatus::kTimeout) {
+      // The program answers the 0 with its fault a cycle or two later: wait for it (ten cycles
+      // at most), so that the state returned shows it and AcknowledgeFault finds it.
+      std::unique_lock lock(state_mutex_);
+      state_changed_.wait_for(lock, silence_, [&] {
+        return !connected_.load() || (state_.status != c && state_.status != c + 1);
+      });
+    }
     r.state = LatestState();
     r.vacuum_lost = r.state.status == kuka::kStatusVacuumLost;
     return r;
   };
   // Waits until `done(state)` holds; a status outside `allowed`, a lost link, the timeout and
   // Stop() end the wait with the reason.
-  const auto wait = [&](auto done, std::initializer_list<int> allowed,
+  const auto wait = [&](auto done, const std::vector<int>& allowed,
                         const char* stage) -> std::optional<CommandResult> {
     std::unique_lock lock(state_mutex_);
     for (;;) {
@@ -468,7 +485,7 @@ CommandResult KukaRobot::Handshake(kuka::Command code, const Target& target,
             CommandStatus::kDisconnected,
             std::string(kuka::ToString(code)) + ": the link to the controller was lost " + stage);
       }
-      if (std::chrono::steady_clock::now() > deadline) {
+      if (clock_->Now() > deadline) {
         lock.unlock();
         return finish(CommandStatus::kTimeout,
                       std::string(kuka::ToString(code)) + ": no answer " + stage + " within " +
@@ -483,6 +500,8 @@ CommandResult KukaRobot::Handshake(kuka::Command code, const Target& target,
                                                     std::to_string(port_.load()) + " from " +
                                                     config_.robot.kuka.controller_address + ")");
   }
+  // Before the command, the robot is idle; only a fault's acknowledgement starts from a fault.
+  std::vector<int> before_ack = {0, c, c + 1};
   {
     const RobotState s = LatestState();
     if (s.status != 0 && code != kuka::Command::kAcknowledgeFault) {
@@ -490,13 +509,16 @@ CommandResult KukaRobot::Handshake(kuka::Command code, const Target& target,
                                                ": the robot is not idle (status " +
                                                std::to_string(s.status) + ")");
     }
+    if (code == kuka::Command::kAcknowledgeFault) before_ack.push_back(s.status);
+  }
+  if (stop_requested_) {
+    return finish(CommandStatus::kStopped, "stopped on request before the command was sent");
   }
   Target t = target;
   t.command = c;
   SetTarget(t);
-  const int idle_before = LatestState().status;
   if (auto e = wait([&](const RobotState& s) { return s.status == c || s.status == c + 1; },
-                    {idle_before, 0, c, c + 1}, "before acknowledging")) {
+                    before_ack, "before acknowledging")) {
     return *e;
   }
   r.acknowledged = LatestState().stamp;
@@ -519,6 +541,12 @@ CommandResult KukaRobot::Handshake(kuka::Command code, const Target& target,
 
 bool KukaRobot::AcknowledgeFault(std::string* why) {
   RequireActive("AcknowledgeFault");
+  stop_requested_ = false;
+  executing_ = true;
+  struct Done {
+    std::atomic<bool>& flag;
+    ~Done() { flag = false; }
+  } done{executing_};
   if (!LatestState().fault) return true;
   Target t;
   t.pose = KukaArray(LatestState().X_BaseTcp);

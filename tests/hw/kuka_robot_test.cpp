@@ -183,8 +183,10 @@ TEST_F(KukaRobotTest, StopEndsARunningCommand) {
   const CommandResult r = robot.Execute(CameraPoseCommand{kTarget}, 10s);
   stopper.join();
   EXPECT_EQ(r.status, CommandStatus::kStopped) << r.detail;
-  std::this_thread::sleep_for(50ms);
-  EXPECT_EQ(controller.Status(), kuka::kStatusFault);  // 0 mid-command: the program holds
+  // 0 mid-command: the program holds on a fault, and the result already shows it.
+  EXPECT_EQ(r.state.status, kuka::kStatusFault);
+  EXPECT_TRUE(r.state.fault);
+  EXPECT_EQ(controller.Status(), kuka::kStatusFault);
 }
 
 TEST_F(KukaRobotTest, APeerFromAnotherAddressIsRefused) {

@@ -233,6 +233,36 @@ TEST(KrlInterpreter, APickAndPlaceExampleRunsItsGridAndFunctions) {
   EXPECT_FALSE(m.out[1]);
 }
 
+TEST(KrlInterpreter, ResumeInTheDeclaringRoutineGoesOnAfterTheInterruptedWait) {
+  RecordingMachine m;
+  m.pc = [](RecordingMachine& x) {
+    if (x.cycles == 10) x.in[1] = true;
+  };
+  const ParseResult p = Parse(
+      "DEF t( )\n"
+      "  INTERRUPT DECL 5 WHEN $IN[1] DO H()\n"
+      "  INTERRUPT ON 5\n"
+      "  WAIT SEC 10\n"
+      "  $OUT[2] = TRUE\n"
+      "END\n"
+      "DEF H( )\n"
+      "  BRAKE\n"
+      "  $OUT[3] = TRUE\n"
+      "  RESUME\n"
+      "  $OUT[4] = TRUE\n"
+      "END\n",
+      "r.src");
+  ASSERT_TRUE(p.Ok());
+  Interpreter run(p.module, {}, m);
+  run.Run();
+  EXPECT_EQ(run.Outcome(), "end");
+  EXPECT_TRUE(m.out[3]);   // the handler ran
+  EXPECT_FALSE(m.out[4]);  // ... up to its RESUME
+  EXPECT_TRUE(m.out[2]);   // and the program went on after the wait it cut short
+  EXPECT_LT(m.cycles, 20);
+  EXPECT_EQ(m.braked, 1);
+}
+
 TEST(KrlInterpreter, RunTimeErrorsNameFileAndLine) {
   RecordingMachine m;
   const ParseResult p = Parse("DEF t( )\n  DECL INT i\n  i = 1\n  i = i / 0\nEND\n", "t.src");

@@ -426,11 +426,6 @@ struct Interpreter::Impl {
       ExecBlock(r.body);
     } catch (ReturnSignal& ret) {
       result = ret.value;
-    } catch (ResumeSignal& resume) {
-      stack.pop_back();
-      line = call_line;
-      if (stack.size() == resume.depth) return result;  // the declaring routine goes on
-      throw;
     } catch (...) {
       stack.pop_back();
       throw;
@@ -476,8 +471,16 @@ struct Interpreter::Impl {
   }
 
   // -- statements
+  // RESUME ends the handler and every routine called since the declaring one; the declaring
+  // routine goes on with the statement after the one that was running (a call, a motion, a wait).
   void ExecBlock(const Block& block) {
-    for (const Stmt& s : block) Exec(s);
+    for (const Stmt& s : block) {
+      try {
+        Exec(s);
+      } catch (ResumeSignal& r) {
+        if (r.depth == 0 || stack.size() != r.depth) throw;
+      }
+    }
   }
 
   void Exec(const Stmt& s) {
@@ -629,6 +632,11 @@ void Interpreter::Run() {
     outcome_ = s.why;
   } catch (ExitSignal&) {
     throw KrlError(i.program.file + ":" + std::to_string(i.line) + ": EXIT outside a loop");
+  } catch (ResumeSignal&) {
+    throw KrlError(i.program.file + ":" + std::to_string(i.line) +
+                   ": RESUME, but the routine that declared the interrupt has returned");
+  } catch (ReturnSignal&) {
+    outcome_ = "end";
   }
 }
 

@@ -58,28 +58,34 @@ struct VirtualController::Impl {
   Impl(const hw::CellConfig& c, VirtualControllerOptions opt)
       : cfg(c), o(std::move(opt)), kinematics(c.calibration.X_FlangeTcp), q(c.robot.home) {}
 
-  ~Impl() {
-    if (fd >= 0) ::close(fd);
-  }
+  ~Impl() { Close(); }
 
   AxisLimits Axes() const {
     return ScaledAxisLimits(kinematics.Limits(), std::clamp(vel_axis[1] * ov_pro / 1e4, 0.01, 1.0),
                             std::clamp(acc_axis[1] / 100.0, 0.01, 1.0));
   }
 
+  void Close() {
+    if (fd >= 0) ::close(fd);
+    fd = -1;
+  }
+
   bool Connect() {
-    fd = ::socket(AF_INET, SOCK_STREAM | SOCK_CLOEXEC, 0);
+    Close();  // a second ST_ETHERNET starts over
     sockaddr_in local{};
     local.sin_family = AF_INET;
-    ::inet_pton(AF_INET, o.local_address.c_str(), &local.sin_addr);
-    ::bind(fd, reinterpret_cast<sockaddr*>(&local), sizeof local);
     sockaddr_in addr{};
     addr.sin_family = AF_INET;
     addr.sin_port = htons(static_cast<std::uint16_t>(o.pc_port));
-    if (::inet_pton(AF_INET, o.pc_address.c_str(), &addr.sin_addr) != 1) return false;
-    if (::connect(fd, reinterpret_cast<sockaddr*>(&addr), sizeof addr) != 0) {
-      ::close(fd);
-      fd = -1;
+    if (::inet_pton(AF_INET, o.local_address.c_str(), &local.sin_addr) != 1 ||
+        ::inet_pton(AF_INET, o.pc_address.c_str(), &addr.sin_addr) != 1) {
+      return false;
+    }
+    fd = ::socket(AF_INET, SOCK_STREAM | SOCK_CLOEXEC, 0);
+    if (fd < 0) return false;
+    if (::bind(fd, reinterpret_cast<sockaddr*>(&local), sizeof local) != 0 ||
+        ::connect(fd, reinterpret_cast<sockaddr*>(&addr), sizeof addr) != 0) {
+      Close();
       return false;
     }
     const int one = 1;
@@ -166,6 +172,12 @@ VirtualController::VirtualController(const hw::CellConfig& config, VirtualContro
 VirtualController::~VirtualController() { Stop(); }
 
 void VirtualController::Start(krl::Module program, std::vector<krl::Module> data) {
+  if (thread_.joinable()) throw krl::KrlError("the virtual controller already runs a program");
+  stop_ = false;
+  {
+    std::lock_guard lock(impl_->mutex);
+    impl_->outcome.clear();
+  }
   thread_ = std::thread([this, program = std::move(program), data = std::move(data)]() mutable {
     std::string end;
     try {
@@ -183,8 +195,7 @@ void VirtualController::Start(krl::Module program, std::vector<krl::Module> data
 void VirtualController::Stop() {
   stop_ = true;
   if (thread_.joinable()) thread_.join();
-  if (impl_->fd >= 0) ::close(impl_->fd);
-  impl_->fd = -1;
+  impl_->Close();
 }
 
 std::string VirtualController::Outcome() const {

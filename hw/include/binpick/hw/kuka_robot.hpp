@@ -114,6 +114,7 @@ class KukaRobot final : public Robot {
   std::atomic<bool> running_{false};
   std::atomic<bool> connected_{false};
   std::atomic<bool> stop_requested_{false};
+  std::atomic<bool> executing_{false};  // an Execute() or AcknowledgeFault() runs
   std::thread cycle_;
   std::thread housekeeping_;
 
@@ -141,7 +142,7 @@ class KukaRobot final : public Robot {
   };
   std::array<EventLine, kEvents> events_{};
   std::size_t events_head_ = 0, events_count_ = 0;
-  std::uint64_t events_dropped_ = 0;
+  std::atomic<std::uint64_t> events_dropped_{0};
 };
 
 }  // namespace binpick::hw
