@@ -168,3 +168,22 @@ TEST(VirtualControllerTiming, InRealTimeLateAnswersStopTheProgramLikeRsi) {
 
 }  // namespace
 }  // namespace binpick::twin
+
+namespace binpick::twin {
+namespace {
+
+TEST(VirtualControllerTiming, StopEndsEvenAProgramThatNeverWaits) {
+  VirtualController controller(test::Config(), VirtualControllerOptions{});
+  const krl::ParseResult busy = krl::Parse(
+      "DEF busy( )\n  DECL INT n\n  n = 0\n  LOOP\n    n = n + 1\n  ENDLOOP\nEND\n", "busy.src");
+  ASSERT_TRUE(busy.Ok());
+  controller.Start(busy.module, {});
+  std::this_thread::sleep_for(50ms);
+  const auto t0 = std::chrono::steady_clock::now();
+  controller.Stop();
+  EXPECT_LT(std::chrono::steady_clock::now() - t0, 1s);
+  EXPECT_EQ(controller.Outcome(), "stopped");
+}
+
+}  // namespace
+}  // namespace binpick::twin

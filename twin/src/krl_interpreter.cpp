@@ -485,6 +485,7 @@ struct Interpreter::Impl {
 
   void Exec(const Stmt& s) {
     line = s.line;
+    if (m.StopRequested()) throw StopSignal{m.Stopped()};
     switch (s.kind) {
       case Stmt::Kind::kAssign: {
         const Value v = Eval(s.value);

@@ -177,6 +177,7 @@ void VirtualController::Start(krl::Module program, std::vector<krl::Module> data
   {
     std::lock_guard lock(impl_->mutex);
     impl_->outcome.clear();
+    stopped_.clear();
   }
   thread_ = std::thread([this, program = std::move(program), data = std::move(data)]() mutable {
     std::string end;
@@ -192,7 +193,16 @@ void VirtualController::Start(krl::Module program, std::vector<krl::Module> data
   });
 }
 
+std::string VirtualController::Stopped() const {
+  std::lock_guard lock(impl_->mutex);
+  return stopped_;
+}
+
 void VirtualController::Stop() {
+  {
+    std::lock_guard lock(impl_->mutex);
+    if (stopped_.empty()) stopped_ = "stopped";
+  }
   stop_ = true;
   if (thread_.joinable()) thread_.join();
   impl_->Close();
@@ -210,10 +220,7 @@ hw::Joints VirtualController::Joints() const {
 
 bool VirtualController::Cycle() {
   Impl& m = *impl_;
-  if (stop_) {
-    stopped_ = "stopped";
-    return false;
-  }
+  if (stop_) return false;
   if (m.motion) {
     const hw::Joints next = m.motion->Advance(m.o.cycle_s, m.braking);
     {
@@ -237,6 +244,7 @@ bool VirtualController::Cycle() {
     const bool ok = m.Exchange(&why);
     if (m.late_in_row > before) ++late_total_;
     if (!ok) {
+      std::lock_guard lock(m.mutex);
       stopped_ = why;
       return false;
     }

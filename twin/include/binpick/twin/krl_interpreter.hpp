@@ -69,6 +69,9 @@ class Machine {
   virtual void Write(const std::string& name, int index, const Value& value) = 0;
   /// Built-in routines (BAS, ST_ETHERNET, ST_ON, ...); false when `name` is not one.
   virtual bool Call(const std::string& name, std::vector<Value>& args, Value* result) = 0;
+  /// Asked between statements: true ends the program at once (Stopped() says why), even one
+  /// that loops without ever waiting.
+  virtual bool StopRequested() const { return false; }
 };
 
 class Interpreter {

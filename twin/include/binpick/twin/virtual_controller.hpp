@@ -55,7 +55,7 @@ class VirtualController final : public krl::Machine {
 
   // krl::Machine
   bool Cycle() override;
-  std::string Stopped() const override { return stopped_; }
+  std::string Stopped() const override;
   double TimeS() const override { return time_s_; }
   void StartMotion(const std::string& kind, const krl::Value& target,
                    const std::string& frame) override;
@@ -64,6 +64,7 @@ class VirtualController final : public krl::Machine {
   krl::Value Read(const std::string& name, int index) override;
   void Write(const std::string& name, int index, const krl::Value& value) override;
   bool Call(const std::string& name, std::vector<krl::Value>& args, krl::Value* result) override;
+  bool StopRequested() const override { return stop_.load(); }
 
  private:
   struct Impl;
