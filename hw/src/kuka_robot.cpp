@@ -33,6 +33,21 @@ Pose FromArray(const std::array<double, 6>& p) {
 
 bool IsFault(int status) { return status < 0; }
 
+// A command runs for the scope's length: Stop() then counts (and an older one is forgotten).
+class Running {
+ public:
+  Running(std::atomic<bool>& running, std::atomic<bool>& stop) : running_(running) {
+    stop = false;
+    running_ = true;
+  }
+  ~Running() { running_ = false; }
+  Running(const Running&) = delete;
+  Running& operator=(const Running&) = delete;
+
+ private:
+  std::atomic<bool>& running_;
+};
+
 }  // namespace
 
 KukaRobot::KukaRobot(std::string name, const CellConfig& config, std::shared_ptr<const Clock> clock)
@@ -375,12 +390,7 @@ std::optional<std::string> KukaRobot::Check(const Pose& X_BaseTcp, const Joints&
 CommandResult KukaRobot::Execute(const RobotCommand& command, std::chrono::milliseconds timeout) {
   RequireActive("Execute");
   // From here a Stop() counts, also one that comes while the targets are being checked.
-  stop_requested_ = false;
-  executing_ = true;
-  struct Done {
-    std::atomic<bool>& flag;
-    ~Done() { flag = false; }
-  } done{executing_};
+  const Running running(executing_, stop_requested_);
   const RobotState now = LatestState();
   CommandResult refused;
   refused.status = CommandStatus::kRefused;
@@ -541,12 +551,7 @@ CommandResult KukaRobot::Handshake(kuka::Command code, const Target& target,
 
 bool KukaRobot::AcknowledgeFault(std::string* why) {
   RequireActive("AcknowledgeFault");
-  stop_requested_ = false;
-  executing_ = true;
-  struct Done {
-    std::atomic<bool>& flag;
-    ~Done() { flag = false; }
-  } done{executing_};
+  const Running running(executing_, stop_requested_);
   if (!LatestState().fault) return true;
   Target t;
   t.pose = KukaArray(LatestState().X_BaseTcp);
