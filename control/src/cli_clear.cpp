@@ -35,13 +35,6 @@ struct ClearArgs : PileArgs {
   double robot_wait_s = 3.0;
 };
 
-void WriteGreyPng(const hw::Image& image, const std::filesystem::path& file) {
-  const unsigned e =
-      lodepng_encode_file(file.c_str(), image.pixels.data(), static_cast<unsigned>(image.width),
-                          static_cast<unsigned>(image.height), LCT_GREY, 8);
-  if (e) throw Error("cannot write " + file.string() + ": " + lodepng_error_text(e));
-}
-
 // The tube's view with the located mouth drawn (white circle) over it.
 void WriteTubePng(hw::Image image, const perception::TubeMouth& m,
                   const std::filesystem::path& file) {

@@ -120,13 +120,6 @@ int Devices(CliContext& ctx, const std::string& config) {
   return kExitOk;
 }
 
-void WriteGrey(const hw::Image& image, const std::filesystem::path& file) {
-  const unsigned e =
-      lodepng_encode_file(file.c_str(), image.pixels.data(), static_cast<unsigned>(image.width),
-                          static_cast<unsigned>(image.height), LCT_GREY, 8);
-  if (e) throw Error("cannot write " + file.string() + ": " + lodepng_error_text(e));
-}
-
 int CameraGrab(CliContext& ctx, const std::string& config, const std::string& out, int timeout_ms) {
   const hw::CellConfig cfg = hw::LoadCellConfig(config);
   if (cfg.camera.backend != hw::CameraBackend::kBasler) {
@@ -144,7 +137,7 @@ int CameraGrab(CliContext& ctx, const std::string& config, const std::string& ou
   const hw::CameraInfo info = camera->Info();
   camera->Deactivate();
   camera->Cleanup();
-  WriteGrey(image, out);
+  WriteGreyPng(image, out);
   double sum = 0;
   for (std::uint8_t p : image.pixels) sum += p;
   char line[300];
@@ -173,7 +166,7 @@ void WriteProfilePng(const hw::Profile& p, const hw::ScannerInfo& info,
     const int v = static_cast<int>((q.z_m - info.range_min_m) / px_m);
     if (u >= 0 && v >= 0 && u < w && v < h) image.pixels[static_cast<std::size_t>(v) * w + u] = 255;
   }
-  WriteGrey(image, file);
+  WriteGreyPng(image, file);
 }
 
 int ScannerGrab(CliContext& ctx, const std::string& config, const std::string& out, int profiles,
@@ -222,6 +215,13 @@ int ScannerGrab(CliContext& ctx, const std::string& config, const std::string& o
 bool IsIdentity(const hw::Pose& p) { return p.isApprox(hw::Pose::Identity(), 1e-12); }
 
 }  // namespace
+
+void WriteGreyPng(const hw::Image& image, const std::filesystem::path& file) {
+  const unsigned e =
+      lodepng_encode_file(file.c_str(), image.pixels.data(), static_cast<unsigned>(image.width),
+                          static_cast<unsigned>(image.height), LCT_GREY, 8);
+  if (e) throw Error("cannot write " + file.string() + ": " + lodepng_error_text(e));
+}
 
 int DryRun(CliContext& ctx, const hw::CellConfig& cfg, std::chrono::milliseconds robot_wait) {
   ctx.out << "Dry run of " << cfg.source.string()

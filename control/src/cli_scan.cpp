@@ -80,11 +80,7 @@ int Scan(CliContext& ctx, const ScanOptions& o) {
   const hw::Image& image = scan.image;
   const hw::KukaPose camera_pose = hw::ToKuka(scan.X_BaseCamera);
   const int lanes = static_cast<int>(plan.size());
-  const unsigned png_error = lodepng_encode_file((out / "image.png").c_str(), image.pixels.data(),
-                                                 static_cast<unsigned>(image.width),
-                                                 static_cast<unsigned>(image.height), LCT_GREY, 8);
-  if (png_error)
-    throw Error("cannot write image.png: " + std::string(lodepng_error_text(png_error)));
+  WriteGreyPng(image, out / "image.png");
   perception::WriteProfiles(profiles, out / "profiles.bin");
   perception::WritePosesCsv(poses, out / "poses.csv");
   perception::WritePly(cloud, out / "cloud.ply");

@@ -2,6 +2,7 @@
 #pragma once
 
 #include <chrono>
+#include <filesystem>
 #include <functional>
 #include <iosfwd>
 #include <string>
@@ -35,7 +36,8 @@ void AddKrlCommands(CLI::App& app, CliContext& ctx);
 
 namespace binpick::hw {
 struct CellConfig;
-}
+struct Image;
+}  // namespace binpick::hw
 
 namespace binpick::control::internal {
 
@@ -43,6 +45,8 @@ namespace binpick::control::internal {
 /// robot (the KUKA controller gets `robot_wait` to connect), prints one line per device and
 /// returns kExitOk when all answered, kExitUnreachable otherwise.
 int DryRun(CliContext& ctx, const hw::CellConfig& cfg, std::chrono::milliseconds robot_wait);
+/// Writes a mono image as an 8-bit grey PNG; throws binpick::Error naming the file.
+void WriteGreyPng(const hw::Image& image, const std::filesystem::path& file);
 /// `clear`'s --dry-run and --robot-wait-s, in the twin's clear and in a build without the twin.
 void AddDryRunOptions(CLI::App& clear, bool& dry_run, double& robot_wait_s);
 

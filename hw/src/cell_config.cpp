@@ -750,6 +750,22 @@ const std::vector<ScannerModelInfo>& KnownScannerModels() {
 
 bool SafetyEnvelope::Contains(const Eigen::Vector3d& p) const { return Violation(p).empty(); }
 
+std::optional<Joints> PlanTarget(const SafetyEnvelope& envelope, const Kr5Kinematics& kinematics,
+                                 const Pose& X_BaseTcp, const Joints& near, std::string* why) {
+  const std::string violation = envelope.Violation(X_BaseTcp.translation());
+  if (!violation.empty()) {
+    *why =
+        "target " + FormatKuka(ToKuka(X_BaseTcp)) + " is outside the safety envelope: " + violation;
+    return std::nullopt;
+  }
+  const IkResult ik = kinematics.Inverse(X_BaseTcp, near);
+  if (!ik.Reachable() || !ik.nearest) {
+    *why = "target " + FormatKuka(ToKuka(X_BaseTcp)) + " is unreachable: " + ik.reason;
+    return std::nullopt;
+  }
+  return ik.solutions[*ik.nearest].q;
+}
+
 std::string SafetyEnvelope::Violation(const Eigen::Vector3d& p) const {
   std::string text;
   const char* axes = "XYZ";

@@ -376,15 +376,9 @@ void KukaRobot::Stop() {
 }
 
 std::optional<std::string> KukaRobot::Check(const Pose& X_BaseTcp, const Joints& near) const {
-  const std::string violation = config_.safety.Violation(X_BaseTcp.translation());
-  if (!violation.empty()) {
-    return "target " + FormatKuka(ToKuka(X_BaseTcp)) +
-           " is outside the safety envelope: " + violation;
-  }
-  const IkResult ik = kinematics_.Inverse(X_BaseTcp, near);
-  if (!ik.Reachable())
-    return "target " + FormatKuka(ToKuka(X_BaseTcp)) + " is unreachable: " + ik.reason;
-  return std::nullopt;
+  std::string why;
+  if (PlanTarget(config_.safety, kinematics_, X_BaseTcp, near, &why)) return std::nullopt;
+  return why;
 }
 
 CommandResult KukaRobot::Execute(const RobotCommand& command, std::chrono::milliseconds timeout) {

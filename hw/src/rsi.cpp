@@ -33,7 +33,7 @@ std::string_view Trim(std::string_view s) {
   return s;
 }
 
-bool ToDouble(std::string_view s, double* out) {
+bool ParseReal(std::string_view s, double* out) {
   s = Trim(s);
   if (!s.empty() && s.front() == '+') s.remove_prefix(1);
   if (s.empty()) return false;
@@ -42,14 +42,14 @@ bool ToDouble(std::string_view s, double* out) {
 }
 
 // An integer written as one ("6") or as a whole real ("6.0000"), as KRL's REAL channels send.
-bool ToInt(std::string_view s, int* out) {
+bool ParseWhole(std::string_view s, int* out) {
   double v = 0;
-  if (!ToDouble(s, &v) || v != std::floor(v) || std::abs(v) > 1e9) return false;
+  if (!ParseReal(s, &v) || v != std::floor(v) || std::abs(v) > 1e9) return false;
   *out = static_cast<int>(v);
   return true;
 }
 
-bool ToUnsigned(std::string_view s, std::uint64_t* out) {
+bool ParseCount(std::string_view s, std::uint64_t* out) {
   s = Trim(s);
   if (s.empty()) return false;
   const auto r = std::from_chars(s.data(), s.data() + s.size(), *out);
@@ -136,7 +136,7 @@ bool Numbers(Attributes attributes, std::span<const std::string_view> names, std
   for (const auto& [key, value] : attributes) {
     for (std::size_t k = 0; k < names.size(); ++k) {
       if (!Same(key, names[k])) continue;
-      if (!ToDouble(value, &out[k])) return false;
+      if (!ParseReal(value, &out[k])) return false;
       ++*found;
     }
   }
@@ -185,18 +185,18 @@ ParseStatus ParseRob(std::string_view document, RobFrame* f) {
           for (const auto& [key, value] : at) {
             int v = 0;
             if (Same(key, "Flag")) {
-              if (!ToInt(value, &f->status)) return ParseStatus::kBadNumber;
+              if (!ParseWhole(value, &f->status)) return ParseStatus::kBadNumber;
               f->has_status = true;
             } else if (Same(key, "Vac")) {
-              if (!ToInt(value, &v)) return ParseStatus::kBadNumber;
+              if (!ParseWhole(value, &v)) return ParseStatus::kBadNumber;
               f->vacuum = v != 0;
             }
           }
         } else if (Same(name, "Delay")) {
           for (const auto& [key, value] : at)
-            if (Same(key, "D") && !ToInt(value, &f->late)) return ParseStatus::kBadNumber;
+            if (Same(key, "D") && !ParseWhole(value, &f->late)) return ParseStatus::kBadNumber;
         } else if (Same(name, "IPOC")) {
-          if (!ToUnsigned(text, &f->ipoc)) return ParseStatus::kBadNumber;
+          if (!ParseCount(text, &f->ipoc)) return ParseStatus::kBadNumber;
           f->has_ipoc = true;
         }
         return ParseStatus::kOk;
@@ -217,13 +217,14 @@ ParseStatus ParseSen(std::string_view document, SenFrame* f) {
           int found = 0;
           if (!Numbers(at, kPoseNames, f->pose, &found)) return ParseStatus::kBadNumber;
           for (const auto& [key, value] : at) {
-            if (Same(key, "Flag") && !ToInt(value, &f->command)) return ParseStatus::kBadNumber;
-            if (Same(key, "P") && !ToDouble(value, &f->parameter)) return ParseStatus::kBadNumber;
-            if (Same(key, "V") && !ToDouble(value, &f->speed)) return ParseStatus::kBadNumber;
+            if (Same(key, "Flag") && !ParseWhole(value, &f->command))
+              return ParseStatus::kBadNumber;
+            if (Same(key, "P") && !ParseReal(value, &f->parameter)) return ParseStatus::kBadNumber;
+            if (Same(key, "V") && !ParseReal(value, &f->speed)) return ParseStatus::kBadNumber;
           }
           has_cmd = true;
         } else if (Same(name, "IPOC")) {
-          if (!ToUnsigned(text, &f->ipoc)) return ParseStatus::kBadNumber;
+          if (!ParseCount(text, &f->ipoc)) return ParseStatus::kBadNumber;
           has_ipoc = true;
         }
         return ParseStatus::kOk;

@@ -118,18 +118,7 @@ void SimulatedRobot::Publish(int status) {
 
 std::optional<hw::Joints> SimulatedRobot::Plan(const hw::Pose& X_BaseTcp, const hw::Joints& near,
                                                std::string* why) const {
-  const std::string violation = config_.safety.Violation(X_BaseTcp.translation());
-  if (!violation.empty()) {
-    *why = "target " + hw::FormatKuka(hw::ToKuka(X_BaseTcp)) +
-           " is outside the safety envelope: " + violation;
-    return std::nullopt;
-  }
-  const hw::IkResult ik = kinematics_.Inverse(X_BaseTcp, near);
-  if (!ik.Reachable() || !ik.nearest) {
-    *why = "target " + hw::FormatKuka(hw::ToKuka(X_BaseTcp)) + " is unreachable: " + ik.reason;
-    return std::nullopt;
-  }
-  return ik.solutions[*ik.nearest].q;
+  return hw::PlanTarget(config_.safety, kinematics_, X_BaseTcp, near, why);
 }
 
 hw::CommandResult SimulatedRobot::Finish(Run& run, hw::CommandStatus status, std::string detail) {

@@ -10,6 +10,7 @@
 #include <array>
 #include <chrono>
 #include <filesystem>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -152,6 +153,12 @@ struct SafetyEnvelope {
   /// Empty when inside; else which coordinate is out and by how much, in mm.
   std::string Violation(const Eigen::Vector3d& p_BaseTcp) const;
 };
+
+/// The axes a robot would reach `X_BaseTcp` with, starting from `near` (the inverse solution a
+/// PTP from there takes), or nothing, with `why` naming the target and the reason: outside the
+/// envelope, or unreachable within the joint limits. What every robot checks before it moves.
+std::optional<Joints> PlanTarget(const SafetyEnvelope& envelope, const Kr5Kinematics& kinematics,
+                                 const Pose& X_BaseTcp, const Joints& near, std::string* why);
 
 struct CellConfig {
   std::filesystem::path source;  // the file it was loaded from
