@@ -11,7 +11,8 @@ add_library(binpick_control
 add_library(binpick::control ALIAS binpick_control)
 # The twin's configuration: the dry run knows its nominal calibration for a placeholder.
 target_compile_definitions(binpick_control PRIVATE
-  BINPICK_TWIN_CONFIG="${BINPICK_SCENES_DIR}/cell.yaml")
+  BINPICK_TWIN_CONFIG="${BINPICK_SCENES_DIR}/cell.yaml"
+  BINPICK_KRL_PROGRAM="${CMAKE_SOURCE_DIR}/krl/OrientedPickingWithScan.src")
 target_include_directories(binpick_control
   PUBLIC $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>
   PRIVATE src)

@@ -5,6 +5,7 @@ add_library(binpick_twin
   src/arm_model.cpp
   src/cell_mjcf.cpp
   src/cell_world.cpp
+  src/controller_arm.cpp
   src/krl_parser.cpp
   src/krl_interpreter.cpp
   src/virtual_controller.cpp

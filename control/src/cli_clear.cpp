@@ -7,6 +7,7 @@
 #include <cstdio>
 #include <filesystem>
 #include <memory>
+#include <mutex>
 #include <ostream>
 #include <string>
 
@@ -17,7 +18,9 @@
 #include <binpick/control/cli.hpp>
 #include <binpick/hw/cell_config.hpp>
 #include <binpick/hw/errors.hpp>
+#include <binpick/hw/kuka_robot.hpp>
 #include <binpick/perception/cloud.hpp>
+#include <binpick/twin/virtual_controller.hpp>
 
 #include "commands.hpp"
 #include "twin_cell.hpp"
@@ -30,6 +33,8 @@ namespace {
 struct ClearArgs : PileArgs {
   std::string report = "out/clear";
   std::string robot = "twin";
+  std::string krl = TwinCellOptions::DefaultKrlProgram().string();
+  bool real_time = false;
   std::vector<double> tube_offset_mm;
   bool dry_run = false;
   double robot_wait_s = 3.0;
@@ -51,12 +56,6 @@ void WriteTubePng(hw::Image image, const perception::TubeMouth& m,
 }
 
 int Clear(CliContext& ctx, const ClearArgs& a) {
-  if (a.robot != "twin") {
-    ctx.err << "binpick clear: --robot " << a.robot
-            << " is not available yet: only the twin (the KUKA link and the real sensors come "
-               "with their own work)\n";
-    return 2;
-  }
   const hw::CellConfig cfg = hw::LoadCellConfig(a.config);
   if (a.dry_run) {
     return DryRun(ctx, cfg, std::chrono::milliseconds(std::lround(a.robot_wait_s * 1e3)));
@@ -85,6 +84,9 @@ int Clear(CliContext& ctx, const ClearArgs& a) {
   const auto wall0 = std::chrono::steady_clock::now();
   TwinCellOptions to;
   to.pile = a;
+  to.robot = a.robot == "kuka-twin" ? TwinRobot::kKukaTwin : TwinRobot::kSimulated;
+  to.krl_program = a.krl;
+  to.real_time = a.real_time;
   if (!a.tube_offset_mm.empty()) {
     if (!std::isfinite(a.tube_offset_mm[0]) || !std::isfinite(a.tube_offset_mm[1])) {
       ctx.err << "binpick clear: --tube-offset-mm: expected two finite numbers (mm)\n";
@@ -106,10 +108,14 @@ int Clear(CliContext& ctx, const ClearArgs& a) {
     shown_removed = r.pellets_removed;
     shown_scans = r.scans;
     int left = 0;
-    for (const twin::PelletTruth& t : cell->world.Truth())
-      if (t.location == twin::PelletLocation::kBoat || t.location == twin::PelletLocation::kHeld)
-        ++left;
-    const double sim = cell->world.Time() - sim0;
+    double sim = 0.0;
+    {
+      std::lock_guard lock(cell->world.Mutex());  // the KUKA twin's controller steps it
+      for (const twin::PelletTruth& t : cell->world.Truth())
+        if (t.location == twin::PelletLocation::kBoat || t.location == twin::PelletLocation::kHeld)
+          ++left;
+      sim = cell->world.Time() - sim0;
+    }
     const double rate = sim > 0 ? r.pellets_removed / sim * 3600 : 0.0;
     const double eta = r.pellets_removed > 0 ? left * sim / r.pellets_removed : 0.0;
     const double wall =
@@ -149,12 +155,30 @@ int Clear(CliContext& ctx, const ClearArgs& a) {
       WriteGreyPng(mask, out / "tube_change.png");
     }
   };
-  CellController controller(cfg, {cell->robot, cell->camera, cell->scanner}, ClearOptions{},
+  CellController controller(cfg, {cell->Robot(), cell->Camera(), cell->Scanner()}, ClearOptions{},
                             observer);
   const ClearReport r = controller.Run();
+  nlohmann::json kuka_json;
+  if (const hw::KukaRobot* kuka = cell->Kuka()) {
+    const hw::KukaLinkStats s = kuka->LinkStats();
+    const hw::LatencySummary l = kuka->Latency();
+    kuka_json = {{"program", std::filesystem::path(a.krl).filename().string()},
+                 {"mode", a.real_time ? "real-time" : "lock-step"},
+                 {"frames", s.frames},
+                 {"answered", s.answered},
+                 {"malformed", s.malformed},
+                 {"silences", s.silences},
+                 {"late_answers", cell->Controller()->LateAnswers()},
+                 {"answer_latency_us",
+                  {{"p50", std::chrono::duration<double, std::micro>(l.p50).count()},
+                   {"p99", std::chrono::duration<double, std::micro>(l.p99).count()},
+                   {"max", std::chrono::duration<double, std::micro>(l.max).count()}}}};
+  }
 
   // What the twin knows: where every pellet ended, and what the robot touched.
-  cell->world.Step(0.5);  // the last pellet down the tube
+  cell->Finish(0.5);  // the last pellet down the tube
+  const std::string controller_outcome = cell->ControllerOutcome();
+  if (cell->Kuka()) kuka_json["program_outcome"] = controller_outcome;
   int in_collector = 0;
   int in_boat = 0;
   int lost = 0;
@@ -183,7 +207,7 @@ int Clear(CliContext& ctx, const ClearArgs& a) {
   int collisions = 0;
   int pellet_contacts = 0;
   nlohmann::json collisions_json = nlohmann::json::array();
-  for (const twin::Collision& c : cell->robot.Collisions()) {
+  for (const twin::Collision& c : cell->Collisions()) {
     const bool with_pellet = c.other_geom.rfind("pellet_", 0) == 0;
     (with_pellet ? pellet_contacts : collisions) += 1;
     if (!with_pellet)
@@ -258,6 +282,8 @@ int Clear(CliContext& ctx, const ClearArgs& a) {
                                      cell->world_config.tube.X_BaseTube.translation().head<2>())
                                             .norm() *
                                         1e3},
+      {"robot", a.robot},
+      {"kuka_link", kuka_json},
       {"log", r.log},
       {"pictures", pictures}};
   WriteText(out / "report.json", report.dump(2) + "\n");
@@ -287,7 +313,18 @@ void AddClearCommand(CLI::App& app, CliContext& ctx) {
   AddPileOptions(*clear, *a, "seed of the pile, the tube's offset and the sensors' noise");
   clear->add_option("--report", a->report, "output folder for report.json and the pictures")
       ->capture_default_str();
-  clear->add_option("--robot", a->robot, "twin (the default)")->capture_default_str();
+  clear
+      ->add_option("--robot", a->robot,
+                   "twin: the simulated robot; kuka-twin: the KUKA driver, the KRL program and "
+                   "the virtual controller over loopback RSI")
+      ->check(CLI::IsMember({"twin", "kuka-twin"}))
+      ->capture_default_str();
+  clear->add_option("--krl", a->krl, "the KUKA twin's KRL program (.src, its .dat beside it)")
+      ->check(CLI::ExistingFile)
+      ->capture_default_str();
+  clear->add_flag("--real-time", a->real_time,
+                  "the KUKA twin in real time: each answer within RSI's 12 ms of wall time "
+                  "(default: lock-step, deterministic)");
   clear
       ->add_option("--tube-offset-mm", a->tube_offset_mm,
                    "the twin's tube off its nominal position by X Y mm (default: seeded, within "

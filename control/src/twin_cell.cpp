@@ -1,7 +1,22 @@
 #include "twin_cell.hpp"
 
+#include <chrono>
 #include <cmath>
+#include <mutex>
 #include <random>
+#include <thread>
+
+#include <spdlog/spdlog.h>
+
+#include <binpick/hw/errors.hpp>
+#include <binpick/hw/kuka_robot.hpp>
+#include <binpick/twin/controller_arm.hpp>
+#include <binpick/twin/krl.hpp>
+#include <binpick/twin/virtual_controller.hpp>
+
+#ifndef BINPICK_KRL_PROGRAM
+#define BINPICK_KRL_PROGRAM "krl/OrientedPickingWithScan.src"
+#endif
 
 namespace binpick::control::internal {
 
@@ -13,25 +28,100 @@ twin::LaserOptions Laser(const hw::CellConfig& cfg, std::uint64_t seed) {
   return laser;
 }
 
-twin::CameraOptions Camera(std::uint64_t seed) {
+twin::CameraOptions CameraOptionsFor(std::uint64_t seed) {
   twin::CameraOptions options;
   options.seed = seed;
   return options;
 }
 
+// A KRL file parsed, or an Error that lists what the interpreter cannot take, file and line.
+twin::krl::Module Parse(const std::filesystem::path& file) {
+  twin::krl::ParseResult r = twin::krl::ParseFile(file.string());
+  if (!r.Ok()) {
+    std::string text = "the KUKA twin's program " + file.string() + " does not parse:";
+    for (const std::string& e : r.errors) text += "\n  " + e;
+    throw Error(text);
+  }
+  return std::move(r.module);
+}
+
 }  // namespace
 
-TwinCell::TwinCell(const hw::CellConfig& wc, twin::CellWorld w, std::uint64_t seed)
-    : world_config(wc),
-      world(std::move(w)),
-      robot(world_config, world),
-      scanner(world_config, world, robot, Laser(world_config, seed)),
-      camera(world_config, world, Camera(seed)) {}
+std::filesystem::path TwinCellOptions::DefaultKrlProgram() { return BINPICK_KRL_PROGRAM; }
+
+TwinCell::TwinCell(const hw::CellConfig& wc, twin::CellWorld w)
+    : world_config(wc), world(std::move(w)) {}
 
 TwinCell::~TwinCell() {
-  for (hw::Device* d : std::initializer_list<hw::Device*>{&camera, &scanner, &robot}) {
-    if (d->IsActive()) d->Deactivate();
+  // The controller's thread drives the world and calls the scanner: it goes first.
+  if (controller_) controller_->Stop();
+  for (hw::Device* d : std::initializer_list<hw::Device*>{camera_.get(), scanner_.get(),
+                                                          simulated_.get(), kuka_.get()}) {
+    if (d && d->IsActive()) d->Deactivate();
   }
+}
+
+hw::Robot& TwinCell::Robot() {
+  if (kuka_) return *kuka_;
+  return *simulated_;
+}
+
+twin::ArmCycles& TwinCell::Arm() {
+  if (arm_) return *arm_;
+  return *simulated_;
+}
+
+std::vector<twin::Collision> TwinCell::Collisions() const {
+  return arm_ ? arm_->Collisions() : simulated_->Collisions();
+}
+
+void TwinCell::Finish(double seconds) {
+  if (controller_) controller_->Stop();
+  std::lock_guard lock(world.Mutex());
+  world.Step(seconds);
+}
+
+std::string TwinCell::ControllerOutcome() const {
+  return controller_ ? controller_->Outcome() : std::string();
+}
+
+void TwinCell::StartKukaTwin(const TwinCellOptions& o) {
+  std::filesystem::path dat = o.krl_program;
+  dat.replace_extension(".dat");
+  twin::krl::Module program = Parse(o.krl_program);
+  std::vector<twin::krl::Module> data;
+  if (std::filesystem::exists(dat)) data.push_back(Parse(dat));
+
+  // The driver as on the cell, on loopback and on a port of the system's choosing (two twins may
+  // run at once), its clock the world's.
+  hw::CellConfig pc = world_config;
+  pc.robot.backend = hw::RobotBackend::kKuka;
+  pc.robot.kuka.listen_address = "127.0.0.1";
+  pc.robot.kuka.controller_address = "127.0.0.1";
+  pc.robot.kuka.port = 0;
+  kuka_ = std::make_unique<hw::KukaRobot>("robot", pc, clock_);
+  kuka_->Configure();
+  kuka_->Activate();
+
+  twin::VirtualControllerOptions vo;
+  vo.pc_address = "127.0.0.1";
+  vo.pc_port = kuka_->Port();
+  vo.lock_step = !o.real_time;
+  arm_->Couple(vo);
+  controller_ = std::make_unique<twin::VirtualController>(pc, std::move(vo));
+  controller_->Start(std::move(program), std::move(data));
+  // The program's start: BAS, the RSI objects, ST_ETHERNET's connect, the first exchanges.
+  const auto until = std::chrono::steady_clock::now() + std::chrono::seconds(10);
+  while (!(kuka_->Connected() && kuka_->LinkStats().answered > 2)) {
+    if (!controller_->Outcome().empty())
+      throw Error("the KUKA twin's program ended before it connected: " + controller_->Outcome());
+    if (std::chrono::steady_clock::now() > until)
+      throw Error("the KUKA twin's controller did not connect to 127.0.0.1:" +
+                  std::to_string(kuka_->Port()) + " within 10 s");
+    std::this_thread::sleep_for(std::chrono::milliseconds(5));
+  }
+  spdlog::info("KUKA twin: {} runs on the virtual controller, connected to port {}",
+               o.krl_program.filename().string(), kuka_->Port());
 }
 
 std::unique_ptr<TwinCell> TwinCell::Make(const hw::CellConfig& config, const TwinCellOptions& o,
@@ -50,13 +140,27 @@ std::unique_ptr<TwinCell> TwinCell::Make(const hw::CellConfig& config, const Twi
   }
   truth.tube.X_BaseTube.translation().head<2>() += offset;
   twin::CellWorld world = MakePile(truth, o.pile, err);
-  std::unique_ptr<TwinCell> cell(new TwinCell(truth, std::move(world), o.pile.seed));
+  std::unique_ptr<TwinCell> cell(new TwinCell(truth, std::move(world)));
   cell->tube_offset_m = offset;
-  for (hw::Device* d :
-       std::initializer_list<hw::Device*>{&cell->robot, &cell->scanner, &cell->camera}) {
+  const std::uint64_t seed = o.pile.seed;
+  if (o.robot == TwinRobot::kSimulated) {
+    cell->simulated_ = std::make_unique<twin::SimulatedRobot>(cell->world_config, cell->world);
+  } else {
+    cell->clock_ = std::make_shared<twin::SimClock>();
+    cell->arm_ =
+        std::make_unique<twin::ControllerArm>(cell->world_config, cell->world, cell->clock_);
+  }
+  cell->scanner_ = std::make_unique<twin::SimulatedScanner>(
+      cell->world_config, cell->world, cell->Arm(), Laser(cell->world_config, seed));
+  cell->camera_ = std::make_unique<twin::SimulatedCamera>(cell->world_config, cell->world,
+                                                          CameraOptionsFor(seed));
+  for (hw::Device* d : std::initializer_list<hw::Device*>{
+           cell->simulated_.get(), cell->scanner_.get(), cell->camera_.get()}) {
+    if (!d) continue;
     d->Configure();
     d->Activate();
   }
+  if (o.robot == TwinRobot::kKukaTwin) cell->StartKukaTwin(o);
   return cell;
 }
 

@@ -14,6 +14,8 @@
 #include <binpick/control/cell_controller.hpp>
 #include <binpick/control/cli.hpp>
 #include <binpick/hw/errors.hpp>
+#include <binpick/hw/kuka_robot.hpp>
+#include <binpick/twin/controller_arm.hpp>
 
 #include "test_config.hpp"
 #include "twin_cell.hpp"
@@ -22,6 +24,7 @@ namespace binpick::control {
 namespace {
 
 using binpick::test::Config;
+using namespace std::chrono_literals;
 
 std::filesystem::path TempDir(const std::string& name) {
   const auto dir = std::filesystem::temp_directory_path() /
@@ -38,7 +41,7 @@ struct Outcome {
 };
 
 Outcome Where(internal::TwinCell& cell) {
-  cell.world.Step(0.5);  // the last pellet down the tube
+  cell.Finish(0.5);  // the last pellet down the tube
   Outcome o;
   for (const twin::PelletTruth& t : cell.world.Truth()) {
     o.collector += t.location == twin::PelletLocation::kCollector;
@@ -46,14 +49,16 @@ Outcome Where(internal::TwinCell& cell) {
         t.location == twin::PelletLocation::kBoat || t.location == twin::PelletLocation::kHeld;
     o.lost += t.location == twin::PelletLocation::kLost;
   }
-  for (const twin::Collision& c : cell.robot.Collisions())
+  for (const twin::Collision& c : cell.Collisions())
     o.fixed_collisions += c.other_geom.rfind("pellet_", 0) != 0;
   return o;
 }
 
-std::unique_ptr<internal::TwinCell> MakeCell(int pellets, std::uint64_t seed, int layers,
-                                             std::optional<Eigen::Vector2d> tube_offset = {}) {
+std::unique_ptr<internal::TwinCell> MakeCell(
+    int pellets, std::uint64_t seed, int layers, std::optional<Eigen::Vector2d> tube_offset = {},
+    internal::TwinRobot robot = internal::TwinRobot::kSimulated) {
   internal::TwinCellOptions o;
+  o.robot = robot;
   o.pile.pellets = pellets;
   o.pile.seed = seed;
   o.pile.layers = layers;
@@ -116,6 +121,90 @@ TEST(ClearCommand, ATubeThatIsNotWhereItShouldBeStopsTheRunBeforeAnyPick) {
   std::filesystem::remove_all(out);
 }
 
+// ---- The KUKA twin: the real driver, krl/'s program on the virtual controller, loopback RSI ----
+
+TEST(ClearCommand, ClearsA5PelletBoatThroughTheKukaDriverAndTheKrlProgram) {
+  const auto out = TempDir("kuka");
+  std::ostringstream stdout_text;
+  std::ostringstream stderr_text;
+  const int code = RunCli({"clear", "--pellets", "5", "--seed", "1", "--layers", "1", "--robot",
+                           "kuka-twin", "--report", out.string()},
+                          stdout_text, stderr_text);
+  ASSERT_EQ(code, kExitOk) << stdout_text.str() << stderr_text.str();
+  std::ifstream in(out / "report.json");
+  const nlohmann::json r = nlohmann::json::parse(in);
+  EXPECT_EQ(r["robot"].get<std::string>(), "kuka-twin");
+  EXPECT_EQ(r["pellets_in_collector"].get<int>(), 5);
+  EXPECT_EQ(r["pellets_lost"].get<int>(), 0);
+  EXPECT_EQ(r["collisions"].get<int>(), 0);
+  EXPECT_EQ(r["robot_faults"].get<int>(), 0);
+  const nlohmann::json& link = r["kuka_link"];
+  EXPECT_EQ(link["program"].get<std::string>(), "OrientedPickingWithScan.src");
+  // Every <Rob> of the run was answered, none late, none malformed; the program ran until the
+  // end of the run stopped it.
+  EXPECT_GT(link["frames"].get<int>(), 1000);
+  EXPECT_EQ(link["answered"].get<int>(), link["frames"].get<int>());
+  EXPECT_EQ(link["late_answers"].get<int>(), 0);
+  EXPECT_EQ(link["malformed"].get<int>(), 0);
+  EXPECT_EQ(link["program_outcome"].get<std::string>(), "stopped");
+  std::filesystem::remove_all(out);
+}
+
+TEST(KukaTwinFaults, APelletDroppedOnTheWayStopsTheProgramAtOnceAndIsFoundAgain) {
+  auto cell = MakeCell(3, 7, 1, {}, internal::TwinRobot::kKukaTwin);
+  // Carried to the tube's view with the first pellet, the vacuum supply fails for 0.3 s: the
+  // program's interrupt stops the arm and reports STATUS_VAC_LOST; the pellet falls back into
+  // the boat.
+  bool done = false;
+  twin::ControllerArm* arm = cell->ControllerArm();
+  ASSERT_NE(arm, nullptr);
+  const int handle = cell->Arm().AddCycleObserver([&](const hw::RobotState& s) {
+    if (done || !s.vacuum) return;
+    if (cell->Robot().LatestState().status != static_cast<int>(hw::kuka::Command::kCameraPose))
+      return;
+    arm->FailVacuum(0.3);
+    done = true;
+  });
+  CellController controller(Config(), {cell->Robot(), cell->Camera(), cell->Scanner()});
+  const ClearReport r = controller.Run();
+  ASSERT_TRUE(done);
+  EXPECT_TRUE(r.cleared) << r.stop_reason;
+  EXPECT_EQ(r.lost_in_transit, 1);
+  EXPECT_GE(r.scans, 3);  // the first, the one that found it again, the empty one
+  // Noticed in the command itself, by the program's fault status, not later by the switch.
+  bool reported = false;
+  for (const std::string& line : r.log)
+    reported = reported || (line.find("lost in transit") != std::string::npos &&
+                            line.find("status -2") != std::string::npos);
+  EXPECT_TRUE(reported);
+  const Outcome o = Where(*cell);
+  cell->Arm().RemoveCycleObserver(handle);
+  EXPECT_EQ(o.collector, 3);
+  EXPECT_EQ(o.lost, 0);
+  EXPECT_EQ(o.fixed_collisions, 0);
+}
+
+TEST(KukaTwinFaults, ATouchOfTheBoatWallStopsTheArmAndTheProgram) {
+  auto cell = MakeCell(1, 1, 1, {}, internal::TwinRobot::kKukaTwin);
+  // A grasp 4 mm below the top of the boat's +y wall: the cup comes down on the wall.
+  const hw::BoatConfig& boat = Config().boat;
+  hw::Pose grasp = hw::FromKuka({0, 0, 0, 180, 0, 180});
+  grasp.translation() =
+      boat.X_BaseBoat * Eigen::Vector3d(0.0, boat.interior_width_m / 2 + boat.wall_thickness_m / 2,
+                                        boat.wall_height_m - 0.004);
+  const hw::CommandResult r = cell->Robot().Execute(hw::PickCommand{grasp, 0.05}, 30s);
+  EXPECT_NE(r.status, hw::CommandStatus::kDone) << r.detail;
+  EXPECT_NE(cell->ControllerOutcome().find("collision detection"), std::string::npos)
+      << cell->ControllerOutcome();
+  const std::vector<twin::Collision> collisions = cell->Collisions();
+  ASSERT_FALSE(collisions.empty());
+  EXPECT_TRUE(twin::TouchesFixedCell(collisions.front())) << twin::Describe(collisions.front());
+  EXPECT_NE(collisions.front().other_geom.find("boat"), std::string::npos)
+      << collisions.front().other_geom;
+  // The arm stopped at the touch: not pressed on into the wall.
+  EXPECT_LT(collisions.front().penetration_m, 0.002);
+}
+
 // ---- Faults, against the controller directly ---------------------------------------------------
 
 TEST(ClearFaults, ACupThatDoesNotSealMovesOnAndTriesAgain) {
@@ -123,7 +212,7 @@ TEST(ClearFaults, ACupThatDoesNotSealMovesOnAndTriesAgain) {
   // The first two picks: the vacuum is cut every cycle of the command (a leaking cup).
   int picks_to_spoil = 2;
   bool spoiling = false;
-  const int handle = cell->robot.AddCycleObserver([&](const hw::RobotState&) {
+  const int handle = cell->Arm().AddCycleObserver([&](const hw::RobotState&) {
     if (spoiling) cell->world.SetSuction(false);
   });
   struct SpoilingRobot final : hw::Robot {
@@ -151,12 +240,12 @@ TEST(ClearFaults, ACupThatDoesNotSealMovesOnAndTriesAgain) {
     void OnDeactivate() override {}
     void OnCleanup() override {}
   } robot(
-      cell->robot, [&](bool on) { spoiling = on; }, &picks_to_spoil);
+      cell->Robot(), [&](bool on) { spoiling = on; }, &picks_to_spoil);
   robot.Configure();
   robot.Activate();
-  CellController controller(Config(), {robot, cell->camera, cell->scanner});
+  CellController controller(Config(), {robot, cell->Camera(), cell->Scanner()});
   const ClearReport r = controller.Run();
-  cell->robot.RemoveCycleObserver(handle);
+  cell->Arm().RemoveCycleObserver(handle);
   EXPECT_TRUE(r.cleared) << r.stop_reason;
   EXPECT_EQ(r.seal_failures, 2);
   EXPECT_EQ(r.attempts, r.picks + 2);
@@ -171,7 +260,7 @@ TEST(ClearFaults, APelletDroppedOnTheWayIsNoticedAtOnceAndFoundAgainByARescan) {
   // once: the pellet falls back into the boat.
   int cycles_carrying = 0;
   bool done = false;
-  const int handle = cell->robot.AddCycleObserver([&](const hw::RobotState& s) {
+  const int handle = cell->Arm().AddCycleObserver([&](const hw::RobotState& s) {
     if (done || !s.vacuum || s.status != static_cast<int>(hw::kuka::Command::kCameraPose)) {
       cycles_carrying = 0;
       return;
@@ -181,9 +270,9 @@ TEST(ClearFaults, APelletDroppedOnTheWayIsNoticedAtOnceAndFoundAgainByARescan) {
       done = true;
     }
   });
-  CellController controller(Config(), {cell->robot, cell->camera, cell->scanner});
+  CellController controller(Config(), {cell->Robot(), cell->Camera(), cell->Scanner()});
   const ClearReport r = controller.Run();
-  cell->robot.RemoveCycleObserver(handle);
+  cell->Arm().RemoveCycleObserver(handle);
   ASSERT_TRUE(done);
   EXPECT_TRUE(r.cleared) << r.stop_reason;
   EXPECT_EQ(r.lost_in_transit, 1);
@@ -198,16 +287,16 @@ TEST(ClearFaults, APelletKnockedByAPickIsSeenInTheImageAndNotPickedWhereItWas) {
   auto cell = MakeCell(12, 5, 1);
   // As the first pick's retreat starts, every other pellet is knocked sideways.
   bool knocked = false;
-  const int handle = cell->robot.AddCycleObserver([&](const hw::RobotState& s) {
+  const int handle = cell->Arm().AddCycleObserver([&](const hw::RobotState& s) {
     if (knocked || !s.vacuum || s.status != static_cast<int>(hw::kuka::Command::kPick)) return;
     for (int i = 0; i < cell->world.PelletCount(); ++i)
       if (i != cell->world.HeldPellet())
         cell->world.PushPellet(i, Eigen::Vector3d(0.08 * ((i % 2) ? 1 : -1), 0.05, 0.0));
     knocked = true;
   });
-  CellController controller(Config(), {cell->robot, cell->camera, cell->scanner});
+  CellController controller(Config(), {cell->Robot(), cell->Camera(), cell->Scanner()});
   const ClearReport r = controller.Run();
-  cell->robot.RemoveCycleObserver(handle);
+  cell->Arm().RemoveCycleObserver(handle);
   ASSERT_TRUE(knocked);
   EXPECT_TRUE(r.cleared) << r.stop_reason;
   EXPECT_GE(r.large_disturbances, 1);  // much changed: rescanned rather than picking stale poses
@@ -240,14 +329,14 @@ struct FailingCamera final : hw::Camera {
 
 TEST(ClearFaults, ACameraThatStopsAnsweringStopsTheRunWithTheReasonAndTheArmStill) {
   auto cell = MakeCell(6, 6, 1);
-  FailingCamera camera(cell->camera, 3);  // the tube, the boat, one placement
+  FailingCamera camera(cell->Camera(), 3);  // the tube, the boat, one placement
   camera.Configure();
   camera.Activate();
-  CellController controller(Config(), {cell->robot, camera, cell->scanner});
+  CellController controller(Config(), {cell->Robot(), camera, cell->Scanner()});
   const ClearReport r = controller.Run();
   EXPECT_FALSE(r.cleared);
   EXPECT_NE(r.stop_reason.find("no frame within"), std::string::npos) << r.stop_reason;
-  EXPECT_FALSE(cell->robot.LatestState().fault);
+  EXPECT_FALSE(cell->Robot().LatestState().fault);
   const Outcome o = Where(*cell);
   EXPECT_EQ(o.lost, 0);  // what it had on the cup is still there or placed
   EXPECT_EQ(o.fixed_collisions, 0);

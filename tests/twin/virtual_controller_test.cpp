@@ -82,7 +82,7 @@ TEST_F(KukaTwin, APelletLostOnTheWayIsAFaultTheDriverAcknowledges) {
   // The cup seals, and lets go on the way to the tube (once the TCP is past X 620 mm).
   const hw::Kr5Kinematics kinematics(cfg.calibration.X_FlangeTcp);
   o.on_cycle = [kinematics](const hw::Joints& q, bool suction) {
-    return suction && kinematics.Forward(q).translation().x() > 0.62;
+    return ArmFeedback{suction && kinematics.Forward(q).translation().x() > 0.62, ""};
   };
   Start(o);
   hw::CommandResult r =

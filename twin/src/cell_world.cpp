@@ -67,6 +67,7 @@ std::string_view ToString(PelletLocation location) {
 }
 
 struct CellWorld::Impl {
+  std::mutex mutex;  // Mutex(): the world's users lock it when they share it
   double held_flush_z = 0.0;
   Eigen::Vector3d held_face_P =
       Eigen::Vector3d::UnitZ();  // the gripped face's normal, pellet frame  // the held pellet's
@@ -617,6 +618,17 @@ CellWorld::CellWorld(const hw::CellConfig& config, const std::vector<hw::Pose>& 
 
 CellWorld::~CellWorld() = default;
 CellWorld::CellWorld(CellWorld&&) noexcept = default;
+
+std::mutex& CellWorld::Mutex() const { return impl_->mutex; }
+
+bool TouchesFixedCell(const Collision& c) { return c.other_geom.rfind("pellet_", 0) != 0; }
+
+std::string Describe(const Collision& c) {
+  char text[200];
+  std::snprintf(text, sizeof text, "collision at %.3f s: %s touched %s (%.2f mm deep)", c.time_s,
+                c.robot_geom.c_str(), c.other_geom.c_str(), c.penetration_m * 1e3);
+  return text;
+}
 CellWorld& CellWorld::operator=(CellWorld&&) noexcept = default;
 
 CellWorld CellWorld::DropPile(const hw::CellConfig& config, const PileOptions& options,

@@ -1,5 +1,6 @@
 #include <algorithm>
 #include <cmath>
+#include <mutex>
 #include <string>
 
 #include <binpick/hw/errors.hpp>
@@ -62,6 +63,9 @@ std::pair<double, double> GaussianPair(std::uint64_t key) {
 
 struct SimulatedCamera::Impl {
   std::unique_ptr<internal::OffscreenRenderer> renderer;
+  // The world as it was at the grab: copied under the world's lock, rendered outside it, so that
+  // an arm driven on another thread is held up for the copy only.
+  std::unique_ptr<mjData, void (*)(mjData*)> snapshot{nullptr, mj_deleteData};
   int render_width = 0;
   int render_height = 0;
   double render_focal = 0.0;        // px, square pixels
@@ -136,9 +140,14 @@ void SimulatedCamera::OnConfigure() {
   }
   r.renderer = std::make_unique<internal::OffscreenRenderer>(internal::WorldAccess::Model(world_),
                                                              r.render_width, r.render_height);
+  r.snapshot.reset(mj_makeData(internal::WorldAccess::Model(world_)));
+  if (!r.snapshot) throw Error("camera: MuJoCo cannot allocate the data for a snapshot");
 }
 
-void SimulatedCamera::OnCleanup() { impl_->renderer.reset(); }
+void SimulatedCamera::OnCleanup() {
+  impl_->renderer.reset();
+  impl_->snapshot.reset();
+}
 
 void SimulatedCamera::SetExposure(std::chrono::microseconds exposure) {
   if (State() == hw::LifecycleState::kUnconfigured) {
@@ -175,10 +184,17 @@ hw::Image SimulatedCamera::Grab(std::chrono::milliseconds /*timeout*/) {
   Impl& r = *impl_;
   const hw::CameraIntrinsics& k = config_.camera.intrinsics;
   const mjModel* m = internal::WorldAccess::Model(world_);
-  mjData* d = const_cast<mjData*>(internal::WorldAccess::Data(world_));  // read, not changed
+  mjData* d = r.snapshot.get();
+  hw::Pose X_BC;
+  double time_s = 0.0;
+  {
+    std::lock_guard lock(world_.Mutex());
+    mj_copyData(d, m, internal::WorldAccess::Data(world_));
+    X_BC = X_BaseCamera();
+    time_s = world_.Time();
+  }
 
   // The camera: OpenCV's optical frame (z along the view, y down) as OpenGL's (forward, up).
-  const hw::Pose X_BC = X_BaseCamera();
   const Eigen::Vector3d pos = X_BC.translation();
   const Eigen::Vector3d forward = X_BC.linear().col(2);
   const Eigen::Vector3d up = -X_BC.linear().col(1);
@@ -225,7 +241,7 @@ hw::Image SimulatedCamera::Grab(std::chrono::milliseconds /*timeout*/) {
 
   hw::Image image;
   image.frame_id = ++frames_;
-  image.stamp = hw::FromSeconds(world_.Time());
+  image.stamp = hw::FromSeconds(time_s);
   image.width = k.width_px;
   image.height = k.height_px;
   const std::size_t n =

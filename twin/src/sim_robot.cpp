@@ -8,19 +8,6 @@
 
 namespace binpick::twin {
 
-namespace {
-
-bool IsFixed(const Collision& c) { return c.other_geom.rfind("pellet_", 0) != 0; }
-
-std::string Describe(const Collision& c) {
-  char text[160];
-  std::snprintf(text, sizeof text, "collision at %.3f s: %s touched %s (%.2f mm deep)", c.time_s,
-                c.robot_geom.c_str(), c.other_geom.c_str(), c.penetration_m * 1e3);
-  return text;
-}
-
-}  // namespace
-
 struct SimulatedRobot::Run {
   double deadline_s = 0.0;
   int code = 0;    // the handshake command
@@ -72,7 +59,7 @@ bool SimulatedRobot::AcknowledgeFault(std::string* why) {
   // The twin's controller holds on a collision until the collision is gone: a tool still in
   // contact with the fixed cell cannot be acknowledged away.
   if (!collisions_.empty() && collisions_.back().time_s >= world_.Time() - options_.cycle_s &&
-      IsFixed(collisions_.back())) {
+      TouchesFixedCell(collisions_.back())) {
     if (why) *why = "the arm still touches " + collisions_.back().other_geom;
     return false;
   }
@@ -113,7 +100,7 @@ void SimulatedRobot::Publish(int status) {
     state_ = s;
     if (history_.Empty() || s.stamp > history_.End()) history_.Append(s.stamp, s.X_BaseTcp);
   }
-  for (const auto& [handle, observer] : observers_) observer(s);
+  NotifyCycle(s);
 }
 
 std::optional<hw::Joints> SimulatedRobot::Plan(const hw::Pose& X_BaseTcp, const hw::Joints& near,
@@ -151,7 +138,7 @@ bool SimulatedRobot::Cycle(Run& run, const hw::Joints& q) {
       std::lock_guard lock(mutex_);
       collisions_.push_back(c);
     }
-    if (IsFixed(c) && !fault) {
+    if (TouchesFixedCell(c) && !fault) {
       fault = true;
       detail = Describe(c);
     }

@@ -146,24 +146,24 @@ hw::ScannerModelInfo ModelInfo(const std::string& name) {
 }  // namespace
 
 SimulatedScanner::SimulatedScanner(const hw::CellConfig& config, const CellWorld& world,
-                                   SimulatedRobot& robot, LaserOptions options)
+                                   ArmCycles& arm, LaserOptions options)
     : hw::ProfileScanner("scanner"),
       config_(config),
       options_(options),
       model_(ModelInfo(config.scanner.model)),
-      robot_(robot),
+      arm_(arm),
       profiler_(world, options, config.scanner.points_per_profile, model_.scale_m,
                 model_.z_offset_m),
       X_TcpScanner_(config.calibration.X_FlangeTcp.inverse() * config.calibration.X_FlangeScanner *
                     options.mount_error),
       X_FlangeScanner_(config.calibration.X_FlangeScanner * options.mount_error),
       rng_(options.seed) {
-  observer_ = robot.AddCycleObserver([this](const hw::RobotState& s) { OnCycle(s); });
+  observer_ = arm.AddCycleObserver([this](const hw::RobotState& s) { OnCycle(s); });
 }
 
 SimulatedScanner::~SimulatedScanner() {
   ShutdownNoThrow();
-  robot_.RemoveCycleObserver(observer_);
+  arm_.RemoveCycleObserver(observer_);
 }
 
 void SimulatedScanner::OnConfigure() {

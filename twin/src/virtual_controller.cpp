@@ -56,7 +56,10 @@ struct VirtualController::Impl {
   std::string outcome;
 
   Impl(const hw::CellConfig& c, VirtualControllerOptions opt)
-      : cfg(c), o(std::move(opt)), kinematics(c.calibration.X_FlangeTcp), q(c.robot.home) {}
+      : cfg(c),
+        o(std::move(opt)),
+        kinematics(c.calibration.X_FlangeTcp),
+        q(o.start_joints ? *o.start_joints : c.robot.home) {}
 
   ~Impl() { Close(); }
 
@@ -237,7 +240,18 @@ bool VirtualController::Cycle() {
     std::this_thread::sleep_until(next_tick_);
   }
   const bool suction = m.out[m.o.vacuum_out];
-  m.in[m.o.vacuum_in] = m.o.on_cycle ? m.o.on_cycle(m.q, suction) : suction;
+  if (m.o.on_cycle) {
+    ArmFeedback feedback = m.o.on_cycle(m.q, suction);
+    m.in[m.o.vacuum_in] = feedback.vacuum;
+    if (!feedback.stop.empty()) {
+      m.motion.reset();  // the arm stops where it is
+      std::lock_guard lock(m.mutex);
+      stopped_ = feedback.stop;
+      return false;
+    }
+  } else {
+    m.in[m.o.vacuum_in] = suction;
+  }
   if (m.rsi_on && m.fd >= 0) {
     std::string why;
     const int before = m.late_in_row;

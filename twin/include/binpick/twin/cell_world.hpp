@@ -20,6 +20,7 @@
 #include <filesystem>
 #include <functional>
 #include <memory>
+#include <mutex>
 #include <string>
 #include <vector>
 
@@ -86,6 +87,12 @@ struct Collision {
 };
 
 /// What the suction did on its own (the seal formed or broke).
+/// Whether the arm or tool touched the fixed cell (boat, table, tube, collector, floor): KUKA's
+/// collision detection stops the arm then. Brushing a pellet is not one.
+bool TouchesFixedCell(const Collision& c);
+/// "collision at 12.345 s: tool_cup touched boat_wall_0 (0.12 mm deep)".
+std::string Describe(const Collision& c);
+
 struct SuctionEvent {
   double time_s = 0.0;
   int pellet = -1;
@@ -176,6 +183,11 @@ class CellWorld {
 
   /// Advances the simulation; the arm holds still.
   void Step(double seconds);
+
+  /// The world is not thread-safe. When threads share it (the virtual KUKA controller steps it
+  /// while the PC's camera renders it and the command line reads its truth), each holds this
+  /// lock around every use; a world used on one thread needs none.
+  std::mutex& Mutex() const;
 
   // ---- The arm (driven: see the top of this file) ----
 

@@ -21,6 +21,7 @@
 
 #include <binpick/hw/cell_config.hpp>
 #include <binpick/hw/robot.hpp>
+#include <binpick/twin/arm_cycles.hpp>
 #include <binpick/twin/cell_world.hpp>
 #include <binpick/twin/motion.hpp>
 
@@ -44,7 +45,7 @@ struct SimulatedRobotOptions {
   std::vector<hw::Pose> calibration_poses;  // TCP poses CalibrateCommand visits (none taught)
 };
 
-class SimulatedRobot final : public hw::Robot {
+class SimulatedRobot final : public hw::Robot, public ArmCycles {
  public:
   /// The world must outlive the robot; the robot drives its arm and suction and advances its
   /// simulation inside Execute(). Not configured yet (hw::Device lifecycle).
@@ -65,18 +66,8 @@ class SimulatedRobot final : public hw::Robot {
   /// Every collision since Configure(), oldest first (the arm stopping on the fixed ones;
   /// the tool brushing a pellet with anything but the cup is recorded too). Thread-safe.
   std::vector<Collision> Collisions() const;
-  /// Adds a function called after every interpolation cycle with the state just published (the
-  /// twin's sensors sample here), in the order added. Add before Activate(); they run on the
-  /// Execute() thread.
-  /// Returns a handle for RemoveCycleObserver().
-  int AddCycleObserver(std::function<void(const hw::RobotState&)> observer) {
-    observers_.emplace_back(next_observer_, std::move(observer));
-    return next_observer_++;
-  }
-  /// Removes an observer (one whose owner goes away before the robot). Not during Execute().
-  void RemoveCycleObserver(int handle) {
-    std::erase_if(observers_, [handle](const auto& o) { return o.first == handle; });
-  }
+  // The twin's sensors sample after every interpolation cycle (ArmCycles), on the Execute()
+  // thread.
 
  protected:
   void OnConfigure() override;
@@ -102,8 +93,6 @@ class SimulatedRobot final : public hw::Robot {
   AxisLimits axis_limits_;
   SimClock clock_;
   std::atomic<bool> stop_requested_{false};
-  std::vector<std::pair<int, std::function<void(const hw::RobotState&)>>> observers_;
-  int next_observer_ = 0;
 
   mutable std::mutex mutex_;  // guards what follows
   hw::RobotState state_;

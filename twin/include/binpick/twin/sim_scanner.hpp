@@ -20,9 +20,10 @@
 //   timestamp, latency_s off the robot's pose clock, and no pose.
 //
 // Profiles are taken at the configured rate while the robot moves: the scanner samples the
-// world after each of the simulated robot's 12 ms cycles, at the exact profile times in that
-// cycle, with the scanner's pose interpolated between the cycle's poses. Simulated time only
-// passes while the robot executes a command, so profiles stream only then.
+// world after each of the arm's 12 ms cycles (ArmCycles), at the exact profile times in that
+// cycle, with the scanner's pose interpolated between the cycle's poses. With the simulated
+// robot, simulated time only passes while it executes a command, so profiles stream only then;
+// the virtual KUKA controller's arm cycles all the time.
 #pragma once
 
 #include <condition_variable>
@@ -35,8 +36,8 @@
 
 #include <binpick/hw/cell_config.hpp>
 #include <binpick/hw/profile_scanner.hpp>
+#include <binpick/twin/arm_cycles.hpp>
 #include <binpick/twin/cell_world.hpp>
-#include <binpick/twin/sim_robot.hpp>
 
 namespace binpick::twin {
 
@@ -98,9 +99,10 @@ class LaserProfiler {
 
 class SimulatedScanner final : public hw::ProfileScanner {
  public:
-  /// Samples `world` while `robot` moves (it registers as the robot's cycle observer, and
-  /// removes itself when destroyed: make it before the robot runs). Both must outlive it.
-  SimulatedScanner(const hw::CellConfig& config, const CellWorld& world, SimulatedRobot& robot,
+  /// Samples `world` while the arm moves (it registers as the arm's cycle observer, and
+  /// removes itself when destroyed: make it before the arm runs). Both must outlive it. The arm is
+  /// the simulated robot, or the virtual KUKA controller's arm (ControllerArm).
+  SimulatedScanner(const hw::CellConfig& config, const CellWorld& world, ArmCycles& arm,
                    LaserOptions options);
   ~SimulatedScanner() override;
 
@@ -128,14 +130,14 @@ class SimulatedScanner final : public hw::ProfileScanner {
   hw::CellConfig config_;
   LaserOptions options_;
   hw::ScannerModelInfo model_;
-  SimulatedRobot& robot_;
+  ArmCycles& arm_;
   int observer_ = -1;
   LaserProfiler profiler_;
   hw::Pose X_TcpScanner_;
   hw::Pose X_FlangeScanner_;
   std::mt19937_64 rng_;
 
-  // rng_ and profiler_ are used on the robot's Execute() thread only. What follows is shared
+  // rng_ and profiler_ are used on the arm's thread only. What follows is shared
   // with the consumer: guarded.
   mutable std::mutex mutex_;
   std::condition_variable arrived_;

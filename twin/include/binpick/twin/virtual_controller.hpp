@@ -15,6 +15,7 @@
 #include <chrono>
 #include <functional>
 #include <memory>
+#include <optional>
 #include <string>
 #include <thread>
 
@@ -25,6 +26,14 @@
 
 namespace binpick::twin {
 
+/// What the arm's world says after a cycle.
+struct ArmFeedback {
+  bool vacuum = false;  // the vacuum switch ($IN)
+  /// Non-empty: the controller stops the arm and the program at once with this message, as the
+  /// KRC's collision detection does.
+  std::string stop;
+};
+
 struct VirtualControllerOptions {
   std::string pc_address = "127.0.0.1";     // the PC's server (robot.kuka.listen_address)
   int pc_port = 49152;                      // robot.kuka.port
@@ -34,9 +43,11 @@ struct VirtualControllerOptions {
   int max_late = 10;   // late answers (in a row) before RSI stops the program
   int vacuum_out = 1;  // $OUT of the suction valve (the .dat's VAC_OUT)
   int vacuum_in = 1;   // $IN of the vacuum switch (VAC_IN)
-  /// Each cycle: the joints reached and whether suction is on; returns the vacuum switch. By
-  /// default the cup seals at once.
-  std::function<bool(const hw::Joints& q, bool suction)> on_cycle;
+  /// Where the arm stands when the controller starts (default: the configured home).
+  std::optional<hw::Joints> start_joints;
+  /// Each cycle, on the controller's thread: the joints reached and whether suction is on; returns
+  /// the vacuum switch and whether to stop. By default the cup seals at once.
+  std::function<ArmFeedback(const hw::Joints& q, bool suction)> on_cycle;
 };
 
 class VirtualController final : public krl::Machine {
