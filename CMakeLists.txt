@@ -41,9 +41,9 @@ find_package(Eigen3 3.4 REQUIRED NO_MODULE)
 find_package(yaml-cpp REQUIRED)
 find_package(spdlog REQUIRED)
 find_package(CLI11 REQUIRED)
+find_package(nlohmann_json 3 REQUIRED)
 if(BINPICK_WITH_TWIN)
   find_package(mujoco 2.2 REQUIRED)
-  find_package(nlohmann_json 3 REQUIRED)
 endif()
 
 # The source tree's scenes/ folder: the default cell configuration and models are found there

@@ -3,6 +3,8 @@ add_library(binpick_control
   src/cli.cpp
   src/cli_config.cpp
   src/cli_devices.cpp
+  src/cli_clear_cell.cpp
+  src/clear_output.cpp
   src/cli_robot.cpp
   src/boat_scan.cpp
   src/cell_controller.cpp
@@ -18,7 +20,7 @@ target_include_directories(binpick_control
   PRIVATE src)
 target_link_libraries(binpick_control
   PUBLIC binpick::hw binpick::perception
-  PRIVATE binpick_flags CLI11::CLI11 spdlog::spdlog)
+  PRIVATE binpick_flags CLI11::CLI11 spdlog::spdlog nlohmann_json::nlohmann_json)
 # Bullet in double precision (Debian's bullet-float64): the planner works in metres, where
 # single precision's margins are coarse. Its headers stay in grasp_planner.cpp.
 find_package(PkgConfig REQUIRED)
@@ -37,7 +39,7 @@ if(BINPICK_WITH_TWIN)
   target_sources(binpick_control PRIVATE src/cli_perception.cpp src/cli_scan.cpp src/cli_scene.cpp src/twin_output.cpp
                                         src/twin_scan.cpp src/twin_cell.cpp src/cli_clear.cpp
                                         src/cli_krl.cpp)
-  target_link_libraries(binpick_control PRIVATE binpick::twin nlohmann_json::nlohmann_json)
+  target_link_libraries(binpick_control PRIVATE binpick::twin)
   target_compile_definitions(binpick_control PRIVATE BINPICK_WITH_TWIN=1)
 endif()
 

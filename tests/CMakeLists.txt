@@ -126,8 +126,8 @@ binpick_cli_test(camera_grab_needs_basler 3 "camera.backend is twin"
                  camera grab --config ${BINPICK_SCENES_DIR}/cell.yaml --out /dev/null)
 binpick_cli_test(scanner_grab_without_sdk 1 "built without the scanCONTROL SDK"
                  scanner grab --config ${BINPICK_SCENES_DIR}/site-example.yaml --out ${CMAKE_CURRENT_BINARY_DIR}/scanner_grab)
-binpick_cli_test(clear_refuses_real_devices 2 "Check the devices with --dry-run"
-                 clear --config ${BINPICK_SCENES_DIR}/site-example.yaml)
+binpick_cli_test(clear_refuses_an_uncalibrated_cell 3 "still the identity or the twin's nominal values"
+                 clear --config ${BINPICK_SCENES_DIR}/site-example.yaml --report ${CMAKE_CURRENT_BINARY_DIR}/clear_cell)
 add_test(NAME cli.fake_camera
          COMMAND sh ${CMAKE_CURRENT_SOURCE_DIR}/hw/fake_camera_cli.sh $<TARGET_FILE:binpick>
                  ${BINPICK_SCENES_DIR}/site-example.yaml ${CMAKE_CURRENT_BINARY_DIR}/fake_camera)

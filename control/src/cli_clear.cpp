@@ -22,6 +22,7 @@
 #include <binpick/perception/cloud.hpp>
 #include <binpick/twin/virtual_controller.hpp>
 
+#include "clear_output.hpp"
 #include "commands.hpp"
 #include "twin_cell.hpp"
 #include "twin_output.hpp"
@@ -40,21 +41,6 @@ struct ClearArgs : PileArgs {
   double robot_wait_s = 3.0;
 };
 
-// The tube's view with the located mouth drawn (white circle) over it.
-void WriteTubePng(hw::Image image, const perception::TubeMouth& m,
-                  const std::filesystem::path& file) {
-  if (m.found) {
-    for (int k = 0; k < 720; ++k) {
-      const double t = 2 * M_PI * k / 720;
-      const int u = static_cast<int>(std::lround(m.centre_px.x() + m.radius_px * std::cos(t)));
-      const int v = static_cast<int>(std::lround(m.centre_px.y() + m.radius_px * std::sin(t)));
-      if (u >= 0 && v >= 0 && u < image.width && v < image.height)
-        image.pixels[static_cast<std::size_t>(v * image.width + u)] = 255;
-    }
-  }
-  WriteGreyPng(image, file);
-}
-
 int Clear(CliContext& ctx, const ClearArgs& a) {
   const hw::CellConfig cfg = hw::LoadCellConfig(a.config);
   if (a.dry_run) {
@@ -63,24 +49,16 @@ int Clear(CliContext& ctx, const ClearArgs& a) {
   if (cfg.robot.backend != hw::RobotBackend::kTwin ||
       cfg.camera.backend != hw::CameraBackend::kTwin ||
       cfg.scanner.backend != hw::ScannerBackend::kTwin) {
-    ctx.err << "binpick clear: " << a.config << " selects real devices (robot "
-            << hw::ToString(cfg.robot.backend) << ", camera " << hw::ToString(cfg.camera.backend)
-            << ", scanner " << hw::ToString(cfg.scanner.backend)
-            << "); clearing with the real devices is not wired into binpick clear yet (the "
-               "drivers are; the cell's composition comes with the KUKA link's virtual "
-               "controller). Check the devices with --dry-run\n";
-    return kExitUsage;
+    if (a.robot != "twin") {
+      ctx.err << "binpick clear: --robot " << a.robot << " is the twin's; " << a.config
+              << " selects the cell's devices\n";
+      return kExitUsage;
+    }
+    return ClearCell(ctx, cfg, a.report,
+                     std::chrono::milliseconds(std::lround(a.robot_wait_s * 1e3)));
   }
   const std::filesystem::path out = PrepareOutputFolder(a.report);
-  // What an earlier run left in the folder would be taken for this run's: a tube change or a last
-  // scan is written only when something went wrong.
-  for (const char* stale :
-       {"report.json", "first_image.png", "first_scan_detections.png", "tube_mouth.png",
-        "tube_last_view.png", "tube_change.png", "last_scan_detections.png", "last_scan.ply",
-        "final_state.png", "final_overview.png"}) {
-    std::error_code ignored;
-    std::filesystem::remove(out / stale, ignored);
-  }
+  ClearPictures pictures(cfg, out);
   const auto wall0 = std::chrono::steady_clock::now();
   TwinCellOptions to;
   to.pile = a;
@@ -100,7 +78,7 @@ int Clear(CliContext& ctx, const ClearArgs& a) {
           << " s simulated; clearing\n";
   const double sim0 = cell->world.Time();
 
-  ClearObserver observer;
+  ClearObserver observer = pictures.Observer();
   int shown_removed = -1;
   int shown_scans = -1;
   observer.progress = [&](const ClearReport& r, CellState) {
@@ -127,33 +105,6 @@ int Clear(CliContext& ctx, const ClearArgs& a) {
                   left, r.pellets_removed, r.picks, r.attempts, r.seal_failures + r.lost_in_transit,
                   r.scans, rate, sim, wall, eta);
     ctx.err << line << std::flush;
-  };
-  observer.first_scan = [&](const perception::Cloud& cloud, const perception::DetectResult& d,
-                            const hw::Image& image, const perception::CameraModel&) {
-    WriteDetectionPng(cloud, d, cfg, out / "first_scan_detections.png");
-    WriteGreyPng(image, out / "first_image.png");
-  };
-  // The last scan is kept: its detections are drawn at the end, and when the boat was not cleared
-  // its cloud is written too, to see why.
-  perception::Cloud last_cloud;
-  perception::DetectResult last_detections;
-  observer.scanned = [&](const perception::Cloud& cloud, const perception::DetectResult& d) {
-    last_cloud = cloud;
-    last_detections = d;
-  };
-  observer.tube_located = [&](const hw::Image& image, const perception::TubeMouth& m) {
-    WriteTubePng(image, m, out / "tube_mouth.png");
-  };
-
-  observer.tube_checked = [&](const hw::Image& image, const perception::TubeMouth& m,
-                              const perception::ImageChange& change, bool clear) {
-    // The last view of the tube, and the changes in it (white) when it was not clear.
-    WriteTubePng(image, m, out / "tube_last_view.png");
-    if (!clear && !change.mask.empty()) {
-      hw::Image mask = image;
-      mask.pixels = change.mask;
-      WriteGreyPng(mask, out / "tube_change.png");
-    }
   };
   CellController controller(cfg, {cell->Robot(), cell->Camera(), cell->Scanner()}, ClearOptions{},
                             observer);
@@ -221,71 +172,34 @@ int Clear(CliContext& ctx, const ClearArgs& a) {
   const double wall_s =
       std::chrono::duration<double>(std::chrono::steady_clock::now() - wall0).count();
   const bool success = r.cleared && in_collector == initial && lost == 0;
-  if (last_cloud.Size() > 0) {
-    WriteDetectionPng(last_cloud, last_detections, cfg, out / "last_scan_detections.png");
-    if (!success) perception::WritePly(last_cloud, out / "last_scan.ply");
-  }
-  nlohmann::json pictures = nlohmann::json::array();
-  for (const char* p :
-       {"first_image.png", "first_scan_detections.png", "tube_mouth.png", "tube_last_view.png",
-        "tube_change.png", "last_scan_detections.png", "final_state.png", "final_overview.png"}) {
-    if (std::filesystem::exists(out / p)) pictures.push_back(p);
-  }
+  pictures.Finish(success);
   const double sim_s = cell->world.Time() - sim0;
-  const nlohmann::json report = {
-      {"cleared", r.cleared},
-      {"success", success},
-      {"stop_reason", r.stop_reason},
-      {"seed", a.seed},
-      {"layers", a.layers},
-      {"pellets_initial", initial},
-      {"pellets_in_collector", in_collector},
-      {"pellets_left", in_boat},
-      {"pellets_in_tube", in_tube},
-      {"pellets_lost", lost},
-      {"lost_pellets", lost_json},
-      {"pellets_placed_by_controller", r.pellets_removed},
-      {"placements_confirmed", r.placements_confirmed},
-      {"attempts", r.attempts},
-      {"picks", r.picks},
-      {"grasp_success", r.attempts > 0 ? static_cast<double>(r.picks) / r.attempts : 0.0},
-      {"seal_failures", r.seal_failures},
-      {"lost_in_transit", r.lost_in_transit},
-      {"pick_refusals", r.pick_refusals},
-      {"grasps_rejected", r.grasps_rejected},
-      {"tilted_grasps", r.tilted_grasps},
-      {"collisions", collisions},
-      {"collision_list", collisions_json},
-      {"tool_pellet_contacts", pellet_contacts},
-      {"robot_faults", r.robot_faults},
-      {"scans", r.scans},
-      {"hypotheses", r.hypotheses},
-      {"hypotheses_dropped_by_disturbance", r.hypotheses_dropped},
-      {"large_disturbances", r.large_disturbances},
-      {"cycle_time_s_mean", r.pellets_removed > 0 ? r.total_s / r.pellets_removed : 0.0},
-      {"sim_time_s", sim_s},
-      {"wall_time_s", wall_s},
-      {"time_s",
-       {{"scan", r.scan_s},
-        {"perception", r.perception_s},
-        {"motion", r.motion_s},
-        {"motion_to_camera_poses", r.camera_moves_s},
-        {"motion_picks", r.pick_moves_s},
-        {"motion_drops", r.drop_moves_s},
-        {"camera", r.camera_s}}},
-      {"tube_offset_true_mm", {cell->tube_offset_m.x() * 1e3, cell->tube_offset_m.y() * 1e3}},
-      {"tube_mouth_found_mm",
-       {r.tube_mouth_Base.x() * 1e3, r.tube_mouth_Base.y() * 1e3, r.tube_mouth_Base.z() * 1e3}},
-      {"tube_localisation_error_mm",
-       r.tube_mouth_Base.isZero() ? -1.0
-                                  : (r.tube_mouth_Base.head<2>() -
-                                     cell->world_config.tube.X_BaseTube.translation().head<2>())
-                                            .norm() *
-                                        1e3},
-      {"robot", a.robot},
-      {"kuka_link", kuka_json},
-      {"log", r.log},
-      {"pictures", pictures}};
+  nlohmann::json report = ControllerReportJson(r);
+  report.update(
+      {{"success", success},
+       {"robot", a.robot},
+       {"seed", a.seed},
+       {"layers", a.layers},
+       {"pellets_initial", initial},
+       {"pellets_in_collector", in_collector},
+       {"pellets_left", in_boat},
+       {"pellets_in_tube", in_tube},
+       {"pellets_lost", lost},
+       {"lost_pellets", lost_json},
+       {"collisions", collisions},
+       {"collision_list", collisions_json},
+       {"tool_pellet_contacts", pellet_contacts},
+       {"sim_time_s", sim_s},
+       {"wall_time_s", wall_s},
+       {"tube_offset_true_mm", {cell->tube_offset_m.x() * 1e3, cell->tube_offset_m.y() * 1e3}},
+       {"tube_localisation_error_mm",
+        r.tube_mouth_Base.isZero() ? -1.0
+                                   : (r.tube_mouth_Base.head<2>() -
+                                      cell->world_config.tube.X_BaseTube.translation().head<2>())
+                                             .norm() *
+                                         1e3},
+       {"kuka_link", kuka_json},
+       {"pictures", pictures.List()}});
   WriteText(out / "report.json", report.dump(2) + "\n");
   char line[300];
   std::snprintf(line, sizeof line,
@@ -297,6 +211,8 @@ int Clear(CliContext& ctx, const ClearArgs& a) {
                 r.pellets_removed > 0 ? r.total_s / r.pellets_removed : 0.0, wall_s);
   ctx.out << line;
   if (!r.cleared) ctx.err << "stopped: " << r.stop_reason << "\n";
+  if (cell->Kuka() && controller_outcome != "stopped")
+    ctx.err << "the KUKA twin's program ended: " << controller_outcome << "\n";
   ctx.out << "report: " << (out / "report.json").string() << "\n";
   return success ? 0 : 1;
 }

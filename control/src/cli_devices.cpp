@@ -38,17 +38,6 @@ std::string Lower(std::string s) {
   return s;
 }
 
-std::unique_ptr<hw::GigECamera> MakeCamera(const hw::CellConfig& cfg) {
-  return std::make_unique<hw::GigECamera>("camera", cfg.camera,
-                                          std::make_shared<hw::SteadyClock>());
-}
-
-std::unique_ptr<hw::ScanControlScanner> MakeScanner(const hw::CellConfig& cfg) {
-  return std::make_unique<hw::ScanControlScanner>("scanner", cfg.scanner,
-                                                  hw::MakeScanControlSdkTransport(),
-                                                  std::make_shared<hw::SteadyClock>());
-}
-
 // Which configured device a discovered one is, if any.
 std::string MatchOf(const hw::CellConfig& cfg, const hw::GigEDeviceInfo& d) {
   const hw::BaslerConfig& b = cfg.camera.basler;
@@ -223,6 +212,37 @@ void WriteGreyPng(const hw::Image& image, const std::filesystem::path& file) {
   if (e) throw Error("cannot write " + file.string() + ": " + lodepng_error_text(e));
 }
 
+std::string UncalibratedTransforms(const hw::CellConfig& cfg) {
+  // Placeholders: the identity, or the twin's nominal values that site-example.yaml carries.
+  std::optional<hw::CellConfig> twin;
+  try {
+    twin = hw::LoadCellConfig(BINPICK_TWIN_CONFIG);
+  } catch (const std::exception&) {
+    // without the twin's file only the identity is known to be a placeholder
+  }
+  std::string missing;
+  const auto placeholder = [&](const char* key, const hw::Pose& site, const hw::Pose& nominal) {
+    if (IsIdentity(site) || (twin && site.isApprox(nominal, 1e-12)))
+      missing += std::string(" ") + key;
+  };
+  const hw::Calibration nominal = twin ? twin->calibration : hw::Calibration{};
+  placeholder("X_FlangeTcp", cfg.calibration.X_FlangeTcp, nominal.X_FlangeTcp);
+  placeholder("X_FlangeCamera", cfg.calibration.X_FlangeCamera, nominal.X_FlangeCamera);
+  placeholder("X_FlangeScanner", cfg.calibration.X_FlangeScanner, nominal.X_FlangeScanner);
+  return missing;
+}
+
+std::unique_ptr<hw::GigECamera> MakeCamera(const hw::CellConfig& cfg) {
+  return std::make_unique<hw::GigECamera>("camera", cfg.camera,
+                                          std::make_shared<hw::SteadyClock>());
+}
+
+std::unique_ptr<hw::ScanControlScanner> MakeScanner(const hw::CellConfig& cfg) {
+  return std::make_unique<hw::ScanControlScanner>("scanner", cfg.scanner,
+                                                  hw::MakeScanControlSdkTransport(),
+                                                  std::make_shared<hw::SteadyClock>());
+}
+
 int DryRun(CliContext& ctx, const hw::CellConfig& cfg, std::chrono::milliseconds robot_wait) {
   ctx.out << "Dry run of " << cfg.source.string()
           << (cfg.name.empty() ? "" : " (cell '" + cfg.name + "')")
@@ -341,22 +361,7 @@ int DryRun(CliContext& ctx, const hw::CellConfig& cfg, std::chrono::milliseconds
                     cfg.camera.backend == hw::CameraBackend::kBasler ||
                     cfg.scanner.backend == hw::ScannerBackend::kScanControl;
   if (real) {
-    // Placeholders: the identity, or the twin's nominal values that site-example.yaml carries.
-    std::optional<hw::CellConfig> twin;
-    try {
-      twin = hw::LoadCellConfig(BINPICK_TWIN_CONFIG);
-    } catch (const std::exception&) {
-      // without the twin's file only the identity is known to be a placeholder
-    }
-    std::string missing;
-    const auto placeholder = [&](const char* key, const hw::Pose& site, const hw::Pose& nominal) {
-      if (IsIdentity(site) || (twin && site.isApprox(nominal, 1e-12)))
-        missing += std::string(" ") + key;
-    };
-    const hw::Calibration nominal = twin ? twin->calibration : hw::Calibration{};
-    placeholder("X_FlangeTcp", cfg.calibration.X_FlangeTcp, nominal.X_FlangeTcp);
-    placeholder("X_FlangeCamera", cfg.calibration.X_FlangeCamera, nominal.X_FlangeCamera);
-    placeholder("X_FlangeScanner", cfg.calibration.X_FlangeScanner, nominal.X_FlangeScanner);
+    const std::string missing = UncalibratedTransforms(cfg);
     report("calib", "", missing.empty(),
            missing.empty() ? "the tool, camera and scanner transforms are the site's own"
                            : "calibration:" + missing +
@@ -391,20 +396,21 @@ void AddDeviceCommands(CLI::App& app, CliContext& ctx) {
   struct DryRunArgs {
     bool dry_run = false;
     double robot_wait_s = 3.0;
+    std::string report = "out/clear";
   };
   auto dry = std::make_shared<DryRunArgs>();
   CLI::App* clear = app.add_subcommand(
-      "clear", "Clear a boat (this build: only --dry-run, the check of the configured devices)");
+      "clear",
+      "Clear a boat with the cell's devices (this build has no twin); --dry-run checks them "
+      "without moving the robot");
   clear->add_option("--config", *config, "cell configuration")->capture_default_str();
   AddDryRunOptions(*clear, dry->dry_run, dry->robot_wait_s);
+  clear->add_option("--report", dry->report, "output folder for report.json and the pictures")
+      ->capture_default_str();
   clear->callback(Guarded(ctx, [&ctx, config, dry] {
-    if (!dry->dry_run) {
-      ctx.err << "binpick clear: this build has no twin, and clearing with the real devices is "
-                 "not wired into binpick clear yet. Check the devices with --dry-run\n";
-      return static_cast<int>(kExitUsage);
-    }
-    return DryRun(ctx, hw::LoadCellConfig(*config),
-                  std::chrono::milliseconds(std::lround(dry->robot_wait_s * 1e3)));
+    const hw::CellConfig cfg = hw::LoadCellConfig(*config);
+    const auto wait = std::chrono::milliseconds(std::lround(dry->robot_wait_s * 1e3));
+    return dry->dry_run ? DryRun(ctx, cfg, wait) : ClearCell(ctx, cfg, dry->report, wait);
   }));
 #endif
 

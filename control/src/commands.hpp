@@ -5,6 +5,7 @@
 #include <filesystem>
 #include <functional>
 #include <iosfwd>
+#include <memory>
 #include <string>
 
 #include <CLI/CLI.hpp>
@@ -37,6 +38,8 @@ void AddKrlCommands(CLI::App& app, CliContext& ctx);
 namespace binpick::hw {
 struct CellConfig;
 struct Image;
+class GigECamera;
+class ScanControlScanner;
 }  // namespace binpick::hw
 
 namespace binpick::control::internal {
@@ -45,6 +48,21 @@ namespace binpick::control::internal {
 /// robot (the KUKA controller gets `robot_wait` to connect), prints one line per device and
 /// returns kExitOk when all answered, kExitUnreachable otherwise.
 int DryRun(CliContext& ctx, const hw::CellConfig& cfg, std::chrono::milliseconds robot_wait);
+
+/// binpick clear on the cell: the KUKA driver, the GigE camera and the scanCONTROL scanner of
+/// cfg, the cell controller; report.json and the pictures in `report`. Refuses a configuration
+/// that mixes the twin's devices with the cell's, or whose transforms are not calibrated. The
+/// controller has `robot_wait` to connect. Ctrl-C stops the run (the robot holds still).
+int ClearCell(CliContext& ctx, const hw::CellConfig& cfg, const std::string& report,
+              std::chrono::milliseconds robot_wait);
+
+/// The transforms of cfg's calibration that are still placeholders (the identity, or the twin's
+/// nominal values), each preceded by a space; empty when all are the site's own.
+std::string UncalibratedTransforms(const hw::CellConfig& cfg);
+
+/// The cell's camera and scanner as cfg configures them (not yet configured), on the host clock.
+std::unique_ptr<hw::GigECamera> MakeCamera(const hw::CellConfig& cfg);
+std::unique_ptr<hw::ScanControlScanner> MakeScanner(const hw::CellConfig& cfg);
 /// Writes a mono image as an 8-bit grey PNG; throws binpick::Error naming the file.
 void WriteGreyPng(const hw::Image& image, const std::filesystem::path& file);
 /// `clear`'s --dry-run and --robot-wait-s, in the twin's clear and in a build without the twin.

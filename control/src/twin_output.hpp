@@ -17,13 +17,9 @@
 #include <binpick/perception/detect.hpp>
 #include <binpick/twin/cell_world.hpp>
 
+#include "clear_output.hpp"
+
 namespace binpick::control::internal {
-
-/// Creates the folder and checks now, not after a long simulation, that it can be written.
-std::filesystem::path PrepareOutputFolder(const std::string& folder);
-
-/// Writes text; throws binpick::Error naming the file when it cannot (disk full included).
-void WriteText(const std::filesystem::path& file, const std::string& text);
 
 /// The pile's ground truth: base frame, mm and unit axes.
 nlohmann::json TruthJson(const twin::CellWorld& world, const std::vector<twin::PelletTruth>& truths,
@@ -40,11 +36,5 @@ void AddPileOptions(CLI::App& command, PileArgs& args, const std::string& seed_h
 
 /// Drops and settles the pile, with progress lines on err and a warning when it did not settle.
 twin::CellWorld MakePile(const hw::CellConfig& cfg, const PileArgs& args, std::ostream& err);
-
-/// The scan's height map seen from above with each detection drawn: its axis as a line, its
-/// upper end as a circle, coloured by class (standing red, slanted green, lying blue), its rank as
-/// dots. An RGB PNG; throws binpick::Error when it cannot be written.
-void WriteDetectionPng(const perception::Cloud& cloud, const perception::DetectResult& r,
-                       const hw::CellConfig& cfg, const std::filesystem::path& file);
 
 }  // namespace binpick::control::internal

@@ -33,4 +33,18 @@ if [ ! -s "$work/frame.png" ]; then echo "FAILED: no $work/frame.png"; fail=1; f
 # finds the camera but reports the mismatch, and the robot and the scanner missing.
 check dry_run 4 "camera   basler       MISSING  Aravis Fake serial BPCLI01, a 512 x 512 frame; camera.intrinsics are for 1280 x 1024" \
   "$binpick" clear --config "$work/fake.yaml" --dry-run --robot-wait-s 0.3
+# Clearing with the cell's devices: refused while the transforms are the placeholders; with
+# transforms of its own, the cell is composed and the first device that is not there is named
+# (this build has no scanCONTROL SDK); a configuration mixing twin and cell devices is refused.
+check clear_uncalibrated 3 "calibration: X_FlangeTcp X_FlangeCamera X_FlangeScanner still the identity" \
+  "$binpick" clear --config "$work/fake.yaml" --report "$work/clear"
+sed -e 's/X_FlangeTcp: {xyz_mm: \[0, 0, 180\]/X_FlangeTcp: {xyz_mm: [0.4, -0.2, 180.6]/' \
+    -e 's/X_FlangeCamera: {xyz_mm: \[70, 0, 40\]/X_FlangeCamera: {xyz_mm: [70.8, 0.3, 39.5]/' \
+    -e 's/X_FlangeScanner: {xyz_mm: \[-70, 0, 120\]/X_FlangeScanner: {xyz_mm: [-69.6, 0.1, 120.4]/' \
+    "$work/fake.yaml" > "$work/calibrated.yaml"
+check clear_cell_without_scanner 4 "binpick clear: the scanner is not ready: " \
+  "$binpick" clear --config "$work/calibrated.yaml" --report "$work/clear"
+sed -e 's/backend: scancontrol /backend: twin        /' "$work/calibrated.yaml" > "$work/mixed.yaml"
+check clear_mixed 3 "mixes the cell's devices with the twin's (robot kuka, camera basler, scanner twin)" \
+  "$binpick" clear --config "$work/mixed.yaml" --report "$work/clear"
 exit $fail

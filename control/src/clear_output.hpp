@@ -1,0 +1,54 @@
+// What binpick clear writes, on the twin and on the cell alike: the output folder, the report's
+// controller part, the pictures of the run. Private to control/.
+#pragma once
+
+#include <filesystem>
+#include <string>
+
+#include <nlohmann/json.hpp>
+
+#include <binpick/control/cell_controller.hpp>
+#include <binpick/hw/cell_config.hpp>
+#include <binpick/perception/cloud.hpp>
+#include <binpick/perception/detect.hpp>
+
+namespace binpick::control::internal {
+
+/// Creates the folder and checks now, not after a long simulation, that it can be written.
+std::filesystem::path PrepareOutputFolder(const std::string& folder);
+
+/// Writes text; throws binpick::Error naming the file when it cannot (disk full included).
+void WriteText(const std::filesystem::path& file, const std::string& text);
+
+/// The scan's height map seen from above with each detection drawn: its axis as a line, its
+/// upper end as a circle, coloured by class (standing red, slanted green, lying blue), its rank as
+/// dots. An RGB PNG; throws binpick::Error when it cannot be written.
+void WriteDetectionPng(const perception::Cloud& cloud, const perception::DetectResult& r,
+                       const hw::CellConfig& cfg, const std::filesystem::path& file);
+
+/// The pictures of a clearing run, in its report folder: the camera's first image and the first
+/// scan with its detections, the tube's mouth found and its last view (and what changed in it when
+/// it was not clear), the last scan's detections, and the last scan's cloud when the boat was not
+/// cleared. What an earlier run left in the folder is removed first: it would pass for this run's.
+class ClearPictures {
+ public:
+  ClearPictures(const hw::CellConfig& config, std::filesystem::path folder);
+  /// Callbacks that write them as the run goes; `progress` is left for the caller.
+  ClearObserver Observer();
+  /// At the end: the last scan's detections, and its cloud (last_scan.ply) unless `success`.
+  void Finish(bool success);
+  /// The pictures written, by file name.
+  nlohmann::json List() const;
+
+ private:
+  hw::CellConfig config_;
+  std::filesystem::path folder_;
+  perception::Cloud last_cloud_;
+  perception::DetectResult last_detections_;
+};
+
+/// The cell controller's report as report.json carries it: counts, times (s), the tube's mouth
+/// (mm), the log.
+nlohmann::json ControllerReportJson(const ClearReport& r);
+
+}  // namespace binpick::control::internal

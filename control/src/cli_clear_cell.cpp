@@ -1,0 +1,173 @@
+// binpick clear on the cell: the real KUKA link, camera and scanner under the cell controller.
+// In every build (a production build without the twin has this and the dry run).
+#include <atomic>
+#include <chrono>
+#include <csignal>
+#include <cstdio>
+#include <memory>
+#include <ostream>
+#include <thread>
+
+#include <nlohmann/json.hpp>
+
+#include <binpick/control/cell_controller.hpp>
+#include <binpick/control/cli.hpp>
+#include <binpick/hw/cell_config.hpp>
+#include <binpick/hw/errors.hpp>
+#include <binpick/hw/gige_camera.hpp>
+#include <binpick/hw/kuka_robot.hpp>
+#include <binpick/hw/scancontrol.hpp>
+
+#include "clear_output.hpp"
+#include "commands.hpp"
+
+namespace binpick::control::internal {
+
+namespace {
+
+std::atomic<bool> g_interrupted{false};
+extern "C" void OnInterrupt(int) { g_interrupted = true; }
+
+// Ctrl-C and SIGTERM while it lives: the run is asked to stop (the robot holds still); the
+// handlers before it are restored at the end.
+class InterruptGuard {
+ public:
+  explicit InterruptGuard(CellController& controller) {
+    g_interrupted = false;
+    old_int_ = std::signal(SIGINT, OnInterrupt);
+    old_term_ = std::signal(SIGTERM, OnInterrupt);
+    watcher_ = std::thread([this, &controller] {
+      while (!done_) {
+        if (g_interrupted.exchange(false)) {
+          std::fputs("binpick clear: interrupted: stopping the robot\n", stderr);
+          controller.RequestStop();
+        }
+        std::this_thread::sleep_for(std::chrono::milliseconds(50));
+      }
+    });
+  }
+  ~InterruptGuard() {
+    done_ = true;
+    watcher_.join();
+    std::signal(SIGINT, old_int_);
+    std::signal(SIGTERM, old_term_);
+  }
+
+ private:
+  std::atomic<bool> done_{false};
+  std::thread watcher_;
+  void (*old_int_)(int) = SIG_DFL;
+  void (*old_term_)(int) = SIG_DFL;
+};
+
+}  // namespace
+
+int ClearCell(CliContext& ctx, const hw::CellConfig& cfg, const std::string& report,
+              std::chrono::milliseconds robot_wait) {
+  // The cell's devices, all of them: a twin device beside real ones would see another world.
+  if (cfg.robot.backend != hw::RobotBackend::kKuka ||
+      cfg.camera.backend != hw::CameraBackend::kBasler ||
+      cfg.scanner.backend != hw::ScannerBackend::kScanControl) {
+    ctx.err << "binpick clear: " << cfg.source.string()
+            << " mixes the cell's devices with the twin's (robot "
+            << hw::ToString(cfg.robot.backend) << ", camera " << hw::ToString(cfg.camera.backend)
+            << ", scanner " << hw::ToString(cfg.scanner.backend)
+            << "): on the cell they are robot kuka, camera basler and scanner scancontrol\n";
+    return kExitBadConfig;
+  }
+  if (const std::string missing = UncalibratedTransforms(cfg); !missing.empty()) {
+    ctx.err << "binpick clear: " << cfg.source.string() << ": calibration:" << missing
+            << " still the identity or the twin's nominal values; the cell cannot pick with "
+               "them. Calibrate first (see the README)\n";
+    return kExitBadConfig;
+  }
+  const std::filesystem::path out = PrepareOutputFolder(report);
+  ClearPictures pictures(cfg, out);
+
+  const auto clock = std::make_shared<hw::SteadyClock>();
+  hw::KukaRobot robot("robot", cfg, clock);
+  std::unique_ptr<hw::GigECamera> camera = MakeCamera(cfg);
+  std::unique_ptr<hw::ScanControlScanner> scanner = MakeScanner(cfg);
+  // Each device up, or the one that is not named with its reason; the robot last, so that the
+  // controller's link is not held open while a sensor fails.
+  for (hw::Device* d : std::initializer_list<hw::Device*>{scanner.get(), camera.get(), &robot}) {
+    try {
+      d->Configure();
+      d->Activate();
+    } catch (const std::exception& e) {
+      ctx.err << "binpick clear: the " << d->Name() << " is not ready: " << e.what()
+              << "\n(binpick clear --dry-run checks every device)\n";
+      return kExitUnreachable;
+    }
+  }
+  ctx.err << "waiting up to " << robot_wait.count() << " ms for the controller at "
+          << cfg.robot.kuka.controller_address << " to connect to " << cfg.robot.kuka.listen_address
+          << ":" << robot.Port() << "\n"
+          << std::flush;
+  const auto until = std::chrono::steady_clock::now() + robot_wait;
+  while (!(robot.Connected() && robot.LinkStats().answered > 5)) {
+    if (std::chrono::steady_clock::now() > until) {
+      ctx.err << "binpick clear: no controller connected within " << robot_wait.count()
+              << " ms: is OrientedPickingWithScan running and BinpickRsi.xml pointing at this "
+                 "PC? (--robot-wait-s gives it longer)\n";
+      return kExitUnreachable;
+    }
+    std::this_thread::sleep_for(std::chrono::milliseconds(10));
+  }
+
+  const auto wall0 = std::chrono::steady_clock::now();
+  ClearObserver observer = pictures.Observer();
+  int shown_removed = -1;
+  int shown_scans = -1;
+  observer.progress = [&](const ClearReport& r, CellState state) {
+    if (r.pellets_removed == shown_removed && r.scans == shown_scans) return;
+    shown_removed = r.pellets_removed;
+    shown_scans = r.scans;
+    const double wall =
+        std::chrono::duration<double>(std::chrono::steady_clock::now() - wall0).count();
+    char line[240];
+    std::snprintf(line, sizeof line,
+                  "placed %d | picks %d/%d attempts | failures %d | scans %d | %.0f pellets/h | "
+                  "%.0f s | %s\n",
+                  r.pellets_removed, r.picks, r.attempts, r.seal_failures + r.lost_in_transit,
+                  r.scans, wall > 0 ? r.pellets_removed / wall * 3600 : 0.0, wall,
+                  std::string(ToString(state)).c_str());
+    ctx.err << line << std::flush;
+  };
+  CellController controller(cfg, {robot, *camera, *scanner}, ClearOptions{}, observer);
+  ClearReport r;
+  {
+    InterruptGuard interrupts(controller);
+    r = controller.Run();
+  }
+  pictures.Finish(r.cleared);
+  const hw::KukaLinkStats link = robot.LinkStats();
+  const hw::LatencySummary latency = robot.Latency();
+  nlohmann::json json = ControllerReportJson(r);
+  json.update({{"config", cfg.source.string()},
+               {"robot", "kuka"},
+               {"wall_time_s",
+                std::chrono::duration<double>(std::chrono::steady_clock::now() - wall0).count()},
+               {"kuka_link",
+                {{"frames", link.frames},
+                 {"answered", link.answered},
+                 {"malformed", link.malformed},
+                 {"silences", link.silences},
+                 {"refused_peers", link.refused_peers},
+                 {"answer_latency_us",
+                  {{"p50", std::chrono::duration<double, std::micro>(latency.p50).count()},
+                   {"p99", std::chrono::duration<double, std::micro>(latency.p99).count()},
+                   {"max", std::chrono::duration<double, std::micro>(latency.max).count()}}}}},
+               {"pictures", pictures.List()}});
+  WriteText(out / "report.json", json.dump(2) + "\n");
+  for (hw::Device* d : std::initializer_list<hw::Device*>{&robot, camera.get(), scanner.get()})
+    if (d->IsActive()) d->Deactivate();
+  ctx.out << (r.cleared ? "cleared" : "NOT cleared") << ": " << r.pellets_removed
+          << " pellets placed; " << r.picks << " picks of " << r.attempts << " attempts, "
+          << r.scans << " scans\n";
+  if (!r.cleared) ctx.err << "stopped: " << r.stop_reason << "\n";
+  ctx.out << "report: " << (out / "report.json").string() << "\n";
+  return r.cleared ? kExitOk : kExitFailure;
+}
+
+}  // namespace binpick::control::internal
