@@ -73,10 +73,15 @@ int Clear(CliContext& ctx, const ClearArgs& a) {
     to.tube_offset_m = Eigen::Vector2d(a.tube_offset_mm[0], a.tube_offset_mm[1]) * 1e-3;
   }
   std::unique_ptr<TwinCell> cell = TwinCell::Make(cfg, to, ctx.err);
-  const int initial = cell->world.PelletCount();
-  ctx.err << initial << " pellets settled in " << cell->world.SettleTime()
-          << " s simulated; clearing\n";
-  const double sim0 = cell->world.Time();
+  int initial = 0;
+  double sim0 = 0.0;
+  {
+    std::lock_guard lock(cell->world.Mutex());  // the KUKA twin's controller steps it
+    initial = cell->world.PelletCount();
+    sim0 = cell->world.Time();
+    ctx.err << initial << " pellets settled in " << cell->world.SettleTime()
+            << " s simulated; clearing\n";
+  }
 
   ClearObserver observer = pictures.Observer();
   int shown_removed = -1;
@@ -108,7 +113,11 @@ int Clear(CliContext& ctx, const ClearArgs& a) {
   };
   CellController controller(cfg, {cell->Robot(), cell->Camera(), cell->Scanner()}, ClearOptions{},
                             observer);
-  const ClearReport r = controller.Run();
+  ClearReport r = controller.Run();
+  // The KUKA twin's program ended by itself (a collision, a KRL error): that is the reason, not
+  // the link it took with it.
+  if (const std::string ended = cell->ControllerOutcome(); !r.cleared && !ended.empty())
+    r.stop_reason += " (the KUKA twin's program ended: " + ended + ")";
   nlohmann::json kuka_json;
   if (const hw::KukaRobot* kuka = cell->Kuka()) {
     const hw::KukaLinkStats s = kuka->LinkStats();
@@ -212,7 +221,7 @@ int Clear(CliContext& ctx, const ClearArgs& a) {
   ctx.out << line;
   if (!r.cleared) ctx.err << "stopped: " << r.stop_reason << "\n";
   if (cell->Kuka() && controller_outcome != "stopped")
-    ctx.err << "the KUKA twin's program ended: " << controller_outcome << "\n";
+    ctx.err << "the KUKA twin's program had ended: " << controller_outcome << "\n";
   ctx.out << "report: " << (out / "report.json").string() << "\n";
   return success ? 0 : 1;
 }

@@ -26,7 +26,12 @@ namespace binpick::control::internal {
 namespace {
 
 std::atomic<bool> g_interrupted{false};
-extern "C" void OnInterrupt(int) { g_interrupted = true; }
+// The first signal asks the run to stop; the handler then steps aside, so that a second one ends
+// a run that does not stop (signal() is async-signal-safe; so is a lock-free atomic store).
+extern "C" void OnInterrupt(int signal_number) {
+  g_interrupted = true;
+  std::signal(signal_number, SIG_DFL);
+}
 
 // Ctrl-C and SIGTERM while it lives: the run is asked to stop (the robot holds still); the
 // handlers before it are restored at the end.
@@ -39,7 +44,8 @@ class InterruptGuard {
     watcher_ = std::thread([this, &controller] {
       while (!done_) {
         if (g_interrupted.exchange(false)) {
-          std::fputs("binpick clear: interrupted: stopping the robot\n", stderr);
+          std::fputs("binpick clear: interrupted: stopping the robot (once more to end at once)\n",
+                     stderr);
           controller.RequestStop();
         }
         std::this_thread::sleep_for(std::chrono::milliseconds(50));

@@ -382,8 +382,9 @@ void AddDryRunOptions(CLI::App& clear, bool& dry_run, double& robot_wait_s) {
                  "connect to and check every device of --config without moving the robot; list "
                  "what is missing or misconfigured (exit 4 if anything is)");
   clear
-      .add_option("--robot-wait-s", robot_wait_s,
-                  "with --dry-run: how long the KUKA controller has to connect")
+      .add_option(
+          "--robot-wait-s", robot_wait_s,
+          "how long the KUKA controller has to connect (the dry run, and clearing on the cell)")
       ->check(CLI::Range(0.1, 600.0))
       ->capture_default_str();
 }

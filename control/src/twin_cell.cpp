@@ -85,13 +85,8 @@ std::string TwinCell::ControllerOutcome() const {
   return controller_ ? controller_->Outcome() : std::string();
 }
 
-void TwinCell::StartKukaTwin(const TwinCellOptions& o) {
-  std::filesystem::path dat = o.krl_program;
-  dat.replace_extension(".dat");
-  twin::krl::Module program = Parse(o.krl_program);
-  std::vector<twin::krl::Module> data;
-  if (std::filesystem::exists(dat)) data.push_back(Parse(dat));
-
+void TwinCell::StartKukaTwin(const TwinCellOptions& o, twin::krl::Module program,
+                             std::vector<twin::krl::Module> data) {
   // The driver as on the cell, on loopback and on a port of the system's choosing (two twins may
   // run at once), its clock the world's.
   hw::CellConfig pc = world_config;
@@ -139,6 +134,15 @@ std::unique_ptr<TwinCell> TwinCell::Make(const hw::CellConfig& config, const Twi
     offset = Eigen::Vector2d(r * std::cos(phi), r * std::sin(phi));
   }
   truth.tube.X_BaseTube.translation().head<2>() += offset;
+  // The KUKA twin's program first: a program that does not parse is said before the pile falls.
+  twin::krl::Module program;
+  std::vector<twin::krl::Module> data;
+  if (o.robot == TwinRobot::kKukaTwin) {
+    program = Parse(o.krl_program);
+    std::filesystem::path dat = o.krl_program;
+    dat.replace_extension(".dat");
+    if (std::filesystem::exists(dat)) data.push_back(Parse(dat));
+  }
   twin::CellWorld world = MakePile(truth, o.pile, err);
   std::unique_ptr<TwinCell> cell(new TwinCell(truth, std::move(world)));
   cell->tube_offset_m = offset;
@@ -160,7 +164,7 @@ std::unique_ptr<TwinCell> TwinCell::Make(const hw::CellConfig& config, const Twi
     d->Configure();
     d->Activate();
   }
-  if (o.robot == TwinRobot::kKukaTwin) cell->StartKukaTwin(o);
+  if (o.robot == TwinRobot::kKukaTwin) cell->StartKukaTwin(o, std::move(program), std::move(data));
   return cell;
 }
 

@@ -21,6 +21,7 @@
 
 #include <binpick/hw/cell_config.hpp>
 #include <binpick/twin/cell_world.hpp>
+#include <binpick/twin/krl.hpp>
 #include <binpick/twin/sim_camera.hpp>
 #include <binpick/twin/sim_robot.hpp>
 #include <binpick/twin/sim_scanner.hpp>
@@ -87,7 +88,8 @@ class TwinCell {
 
  private:
   TwinCell(const hw::CellConfig& world_config, twin::CellWorld world);
-  void StartKukaTwin(const TwinCellOptions& o);
+  void StartKukaTwin(const TwinCellOptions& o, twin::krl::Module program,
+                     std::vector<twin::krl::Module> data);
 
   std::unique_ptr<twin::SimulatedRobot> simulated_;
   std::shared_ptr<twin::SimClock> clock_;

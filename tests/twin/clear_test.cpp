@@ -2,6 +2,7 @@
 // a cell has (a cup that does not seal, a pellet dropped on the way, a pellet knocked by a pick, a
 // tube that is not where it should be, a camera that stops answering). The twin's ground truth
 // says where every pellet ended.
+#include <atomic>
 #include <filesystem>
 #include <fstream>
 #include <memory>
@@ -154,8 +155,8 @@ TEST(KukaTwinFaults, APelletDroppedOnTheWayStopsTheProgramAtOnceAndIsFoundAgain)
   auto cell = MakeCell(3, 7, 1, {}, internal::TwinRobot::kKukaTwin);
   // Carried to the tube's view with the first pellet, the vacuum supply fails for 0.3 s: the
   // program's interrupt stops the arm and reports STATUS_VAC_LOST; the pellet falls back into
-  // the boat.
-  bool done = false;
+  // the boat. The observer runs on the controller's thread.
+  std::atomic<bool> done{false};
   twin::ControllerArm* arm = cell->ControllerArm();
   ASSERT_NE(arm, nullptr);
   const int handle = cell->Arm().AddCycleObserver([&](const hw::RobotState& s) {

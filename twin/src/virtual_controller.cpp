@@ -51,6 +51,7 @@ struct VirtualController::Impl {
   hw::rsi::Framer framer{"</Sen>"};
   std::uint64_t ipoc = 1000;
   int late_in_row = 0;
+  int pc_command = 0;  // the command in the PC's last <Sen>
   int handles = 0;
   mutable std::mutex mutex;  // q and outcome, read from other threads
   std::string outcome;
@@ -152,6 +153,7 @@ struct VirtualController::Impl {
                                                   sen_frame.speed};
         for (const auto& [index, output] : mapped)
           if (output >= 1 && output <= 10) sen[index] = by_output[static_cast<std::size_t>(output)];
+        pc_command = sen_frame.command;
         answered = true;
       }
     }
@@ -191,6 +193,8 @@ void VirtualController::Start(krl::Module program, std::vector<krl::Module> data
     } catch (const std::exception& e) {
       end = e.what();
     }
+    // The program has ended: RSI's connection goes with it (the PC's driver sees it at once).
+    impl_->Close();
     std::lock_guard lock(impl_->mutex);
     impl_->outcome = end;
   });
@@ -233,11 +237,19 @@ bool VirtualController::Cycle() {
     if (m.motion->Done() || m.motion->Halted()) m.motion.reset();
   }
   time_s_ += m.o.cycle_s;
-  if (!m.o.lock_step) {  // real time: one cycle per 12 ms of wall time
+  // Real time: one cycle per 12 ms of wall time. Lock-step: as fast as the answers come while the
+  // arm moves or a command runs; while the arm stands and the PC commands nothing (it thinks),
+  // at the wall clock's pace, so that the PC's thinking takes the simulated time it takes.
+  const bool paced =
+      !m.o.lock_step || (!m.motion && m.pc_command == 0 && m.rsi_on && m.o.pace_idle);
+  if (paced) {
     const auto now = std::chrono::steady_clock::now();
-    if (next_tick_.time_since_epoch().count() == 0) next_tick_ = now;
+    if (next_tick_.time_since_epoch().count() == 0 || next_tick_ < now - std::chrono::seconds(1))
+      next_tick_ = now;
     next_tick_ += std::chrono::microseconds(static_cast<long>(m.o.cycle_s * 1e6));
     std::this_thread::sleep_until(next_tick_);
+  } else {
+    next_tick_ = {};
   }
   const bool suction = m.out[m.o.vacuum_out];
   if (m.o.on_cycle) {

@@ -4,8 +4,10 @@
 // takes the PC's <Sen>, counts late answers and stops the program past the limit.
 //
 // Modes: lock-step (the default) waits for each answer before the next cycle, so that a twin
-// faster than real time stays deterministic; real-time gives each answer the 12 ms of wall time
-// and counts it late after that.
+// faster than real time moves the same way every run (a command's cycles do not depend on the
+// machine's speed); while the arm stands and the PC commands nothing it cycles at the wall
+// clock's pace (pace_idle). Real-time gives each answer the 12 ms of wall time and counts it
+// late after that.
 //
 // The arm here is kinematic: the joints follow the interpolator, and the cup seals as soon as
 // suction is on unless a hook says otherwise. A hook couples it to a world (the CellWorld).
@@ -40,6 +42,10 @@ struct VirtualControllerOptions {
   std::string local_address = "127.0.0.1";  // the address the controller connects from
   double cycle_s = 0.012;                   // RSI's interpolation cycle
   bool lock_step = true;
+  /// Lock-step only: while the arm stands and the PC commands nothing, cycle at the wall clock's
+  /// pace (the PC's thinking then takes its real time in simulated time, and no core is burnt
+  /// cycling idle); off, idle cycles run as fast as the answers come.
+  bool pace_idle = true;
   int max_late = 10;   // late answers (in a row) before RSI stops the program
   int vacuum_out = 1;  // $OUT of the suction valve (the .dat's VAC_OUT)
   int vacuum_in = 1;   // $IN of the vacuum switch (VAC_IN)
