@@ -193,10 +193,13 @@ void VirtualController::Start(krl::Module program, std::vector<krl::Module> data
     } catch (const std::exception& e) {
       end = e.what();
     }
-    // The program has ended: RSI's connection goes with it (the PC's driver sees it at once).
+    {
+      std::lock_guard lock(impl_->mutex);
+      impl_->outcome = end;
+    }
+    // The program has ended: RSI's connection goes with it (the PC's driver sees it at once, and
+    // finds the outcome already set).
     impl_->Close();
-    std::lock_guard lock(impl_->mutex);
-    impl_->outcome = end;
   });
 }
 

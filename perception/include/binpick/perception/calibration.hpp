@@ -1,0 +1,91 @@
+// Calibration math: the camera's intrinsics from views of a checkerboard (OpenCV's detection,
+// sub-pixel corners, Zhang's calibration with distortion), with per-view reprojection errors and
+// the rejection of bad views. Every failure is a CalibrationError that says what is wrong with
+// the data, not a wrong answer. OpenCV stays in the .cpp.
+#pragma once
+
+#include <string>
+#include <vector>
+
+#include <Eigen/Core>
+
+#include <binpick/hw/cell_config.hpp>
+#include <binpick/hw/errors.hpp>
+#include <binpick/hw/pose.hpp>
+
+namespace binpick::perception {
+
+/// Data that cannot give a calibration: too few views, a target not found, a degenerate pose set.
+class CalibrationError : public Error {
+ public:
+  using Error::Error;
+};
+
+/// A planar checkerboard: inner_cols x inner_rows inner corners (where four squares meet),
+/// square_m apart. Its frame: origin at the first inner corner, x along a row, y along a column,
+/// z out of the printed face... into the board (OpenCV's convention: z = 0 on the board).
+struct Checkerboard {
+  int inner_cols = 9;
+  int inner_rows = 6;
+  double square_m = 0.010;
+
+  /// The inner corners in the board's frame, row by row (OpenCV's order), m.
+  std::vector<Eigen::Vector3d> Corners() const;
+  /// Throws CalibrationError when the board is not a usable one (fewer than 3 x 3 corners, a
+  /// square size that is not positive).
+  void Check() const;
+};
+
+/// The inner corners of a board found in one image, sub-pixel, in Corners()' order.
+struct CornerView {
+  bool found = false;
+  std::string why_not;  // when not found
+  std::vector<Eigen::Vector2d> corners_px;
+};
+
+/// Finds the board in an 8-bit grey image (OpenCV's detector, then cornerSubPix).
+CornerView FindCheckerboard(const std::vector<std::uint8_t>& pixels, int width, int height,
+                            const Checkerboard& board);
+
+struct IntrinsicsOptions {
+  int min_views = 8;  // after rejection
+  // A view whose reprojection rms exceeds reject_factor x the median rms (and reject_floor_px)
+  // is dropped and the calibration solved again, up to max_rounds times.
+  double reject_factor = 3.0;
+  double reject_floor_px = 0.3;
+  int max_rounds = 3;
+  // The board's orientations must span at least this much: all views from one direction leave
+  // the focal length and the distortion undetermined.
+  double min_tilt_spread_deg = 10.0;
+  // Relative standard deviation of fx and fy above which the result is refused as not determined.
+  double max_focal_relative_sd = 0.01;
+};
+
+struct ViewResidual {
+  int view = 0;         // index into the views given
+  double rms_px = 0.0;  // reprojection error of its corners with the final model
+  double max_px = 0.0;
+  bool rejected = false;
+};
+
+struct IntrinsicsResult {
+  hw::CameraIntrinsics intrinsics;  // size, fx fy cx cy (px), distortion k1 k2 p1 p2 k3
+  double rms_px = 0.0;              // over the views kept
+  double fx_sd_px = 0.0;            // standard deviations OpenCV estimates
+  double fy_sd_px = 0.0;
+  double cx_sd_px = 0.0;
+  double cy_sd_px = 0.0;
+  std::vector<ViewResidual> views;  // every view given, in order
+  /// The board in the camera's optical frame for each view (identity for rejected views).
+  std::vector<hw::Pose> X_CameraBoard;
+  int kept = 0;
+};
+
+/// Calibrates from the corners of several views (each a CornerView found, or corners from
+/// elsewhere in Corners()' order). Views that were not found are skipped and counted.
+/// Throws CalibrationError: too few views, a degenerate pose set, a result not determined.
+IntrinsicsResult CalibrateIntrinsics(const std::vector<CornerView>& views,
+                                     const Checkerboard& board, int width_px, int height_px,
+                                     const IntrinsicsOptions& options = {});
+
+}  // namespace binpick::perception
