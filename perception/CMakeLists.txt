@@ -1,6 +1,7 @@
 # binpick::perception — profiles + poses -> cloud -> patches -> pellet hypotheses, fusion and
 # calibration math. Depends on hw; OpenCV privately (images).
 add_library(binpick_perception
+  src/calibration.cpp
   src/cloud.cpp
   src/detect.cpp
   src/image.cpp

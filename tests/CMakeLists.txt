@@ -14,6 +14,7 @@ add_executable(binpick_unit_tests
   control/cell_controller_test.cpp
   control/cli_test.cpp
   control/grasp_planner_test.cpp
+  perception/calibration_test.cpp
   perception/cloud_test.cpp
   perception/detect_test.cpp
   perception/image_test.cpp

@@ -4,6 +4,7 @@
 // the data, not a wrong answer. OpenCV stays in the .cpp.
 #pragma once
 
+#include <cstdint>
 #include <string>
 #include <vector>
 
@@ -23,7 +24,7 @@ class CalibrationError : public Error {
 
 /// A planar checkerboard: inner_cols x inner_rows inner corners (where four squares meet),
 /// square_m apart. Its frame: origin at the first inner corner, x along a row, y along a column,
-/// z out of the printed face... into the board (OpenCV's convention: z = 0 on the board).
+/// z = 0 on the board and z = x cross y (OpenCV's convention).
 struct Checkerboard {
   int inner_cols = 9;
   int inner_rows = 6;
@@ -57,6 +58,9 @@ struct IntrinsicsOptions {
   // The board's orientations must span at least this much: all views from one direction leave
   // the focal length and the distortion undetermined.
   double min_tilt_spread_deg = 10.0;
+  // k3 (the sixth-order radial term) fitted too; off, it stays 0 (ordinary lenses: k3 only adds
+  // variance).
+  bool fit_k3 = false;
   // Relative standard deviation of fx and fy above which the result is refused as not determined.
   double max_focal_relative_sd = 0.01;
 };

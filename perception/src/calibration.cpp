@@ -1,0 +1,233 @@
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+#include <numeric>
+
+#include <opencv2/calib3d.hpp>
+#include <opencv2/core.hpp>
+#include <opencv2/imgproc.hpp>
+
+#include <binpick/perception/calibration.hpp>
+
+namespace binpick::perception {
+
+namespace {
+
+std::string Format(const char* format, double a, double b = 0.0, double c = 0.0) {
+  char text[240];
+  std::snprintf(text, sizeof text, format, a, b, c);
+  return text;
+}
+
+std::vector<cv::Point3f> BoardPoints(const Checkerboard& board) {
+  std::vector<cv::Point3f> points;
+  for (const Eigen::Vector3d& p : board.Corners())
+    points.emplace_back(static_cast<float>(p.x()), static_cast<float>(p.y()),
+                        static_cast<float>(p.z()));
+  return points;
+}
+
+hw::Pose PoseOf(const cv::Mat& rvec, const cv::Mat& tvec) {
+  cv::Mat r;
+  cv::Rodrigues(rvec, r);
+  hw::Pose X = hw::Pose::Identity();
+  for (int i = 0; i < 3; ++i) {
+    for (int j = 0; j < 3; ++j) X.linear()(i, j) = r.at<double>(i, j);
+    X.translation()[i] = tvec.at<double>(i);
+  }
+  return X;
+}
+
+double Median(std::vector<double> v) {
+  if (v.empty()) return 0.0;
+  std::nth_element(v.begin(), v.begin() + static_cast<long>(v.size() / 2), v.end());
+  return v[v.size() / 2];
+}
+
+}  // namespace
+
+std::vector<Eigen::Vector3d> Checkerboard::Corners() const {
+  std::vector<Eigen::Vector3d> corners;
+  corners.reserve(static_cast<std::size_t>(inner_cols * inner_rows));
+  for (int r = 0; r < inner_rows; ++r)
+    for (int c = 0; c < inner_cols; ++c) corners.emplace_back(c * square_m, r * square_m, 0.0);
+  return corners;
+}
+
+void Checkerboard::Check() const {
+  if (inner_cols < 3 || inner_rows < 3)
+    throw CalibrationError("checkerboard: " + std::to_string(inner_cols) + " x " +
+                           std::to_string(inner_rows) +
+                           " inner corners: at least 3 x 3 are needed");
+  if (inner_cols == inner_rows)
+    throw CalibrationError("checkerboard: a square board (" + std::to_string(inner_cols) + " x " +
+                           std::to_string(inner_rows) +
+                           " inner corners) is found turned by 90 degrees as often as not: use "
+                           "a different number of corners each way");
+  if (!(square_m > 0.0) || !std::isfinite(square_m))
+    throw CalibrationError(
+        Format("checkerboard: the square size must be positive, got %g m", square_m));
+}
+
+CornerView FindCheckerboard(const std::vector<std::uint8_t>& pixels, int width, int height,
+                            const Checkerboard& board) {
+  board.Check();
+  CornerView view;
+  if (width <= 0 || height <= 0 ||
+      pixels.size() != static_cast<std::size_t>(width) * static_cast<std::size_t>(height)) {
+    view.why_not = "the image is empty or its size does not match its pixels";
+    return view;
+  }
+  const cv::Mat image(height, width, CV_8UC1, const_cast<std::uint8_t*>(pixels.data()));
+  std::vector<cv::Point2f> corners;
+  const cv::Size pattern(board.inner_cols, board.inner_rows);
+  if (!cv::findChessboardCorners(image, pattern, corners,
+                                 cv::CALIB_CB_ADAPTIVE_THRESH | cv::CALIB_CB_NORMALIZE_IMAGE)) {
+    view.why_not = "no " + std::to_string(board.inner_cols) + " x " +
+                   std::to_string(board.inner_rows) + " checkerboard in the image";
+    return view;
+  }
+  cv::cornerSubPix(image, corners, cv::Size(5, 5), cv::Size(-1, -1),
+                   cv::TermCriteria(cv::TermCriteria::EPS + cv::TermCriteria::COUNT, 50, 1e-3));
+  view.found = true;
+  for (const cv::Point2f& p : corners) view.corners_px.emplace_back(p.x, p.y);
+  return view;
+}
+
+IntrinsicsResult CalibrateIntrinsics(const std::vector<CornerView>& views,
+                                     const Checkerboard& board, int width_px, int height_px,
+                                     const IntrinsicsOptions& options) {
+  board.Check();
+  if (width_px <= 0 || height_px <= 0)
+    throw CalibrationError("camera calibration: the image size must be positive");
+  const std::size_t n_corners = static_cast<std::size_t>(board.inner_cols * board.inner_rows);
+  const std::vector<cv::Point3f> object = BoardPoints(board);
+
+  // The views that show the whole board.
+  std::vector<int> used;
+  int not_found = 0;
+  for (std::size_t i = 0; i < views.size(); ++i) {
+    const CornerView& v = views[i];
+    if (!v.found) {
+      ++not_found;
+      continue;
+    }
+    if (v.corners_px.size() != n_corners)
+      throw CalibrationError("camera calibration: view " + std::to_string(i) + " has " +
+                             std::to_string(v.corners_px.size()) + " corners, the board " +
+                             std::to_string(n_corners));
+    used.push_back(static_cast<int>(i));
+  }
+  const auto too_few = [&](const std::string& why) {
+    return CalibrationError("camera calibration: " + why + "; " +
+                            std::to_string(options.min_views) +
+                            " views of the whole board are needed (from different directions)");
+  };
+  if (static_cast<int>(used.size()) < options.min_views)
+    throw too_few(std::to_string(used.size()) + " of " + std::to_string(views.size()) +
+                  " views show the board" +
+                  (not_found ? " (" + std::to_string(not_found) + " without it)" : ""));
+
+  IntrinsicsResult result;
+  result.views.resize(views.size());
+  for (std::size_t i = 0; i < views.size(); ++i) {
+    result.views[i].view = static_cast<int>(i);
+    result.views[i].rejected = !views[i].found;
+  }
+  cv::Mat K, dist, std_intrinsics, std_extrinsics, per_view;
+  std::vector<cv::Mat> rvecs, tvecs;
+  for (int round = 0;; ++round) {
+    std::vector<std::vector<cv::Point3f>> object_points(used.size(), object);
+    std::vector<std::vector<cv::Point2f>> image_points;
+    for (int i : used) {
+      std::vector<cv::Point2f> pts;
+      for (const Eigen::Vector2d& p : views[static_cast<std::size_t>(i)].corners_px)
+        pts.emplace_back(static_cast<float>(p.x()), static_cast<float>(p.y()));
+      image_points.push_back(std::move(pts));
+    }
+    K = cv::Mat();
+    dist = cv::Mat();
+    result.rms_px = cv::calibrateCamera(object_points, image_points, cv::Size(width_px, height_px),
+                                        K, dist, rvecs, tvecs, std_intrinsics, std_extrinsics,
+                                        per_view, options.fit_k3 ? 0 : cv::CALIB_FIX_K3);
+    // Each view's residuals with this model.
+    std::vector<double> rms;
+    for (std::size_t k = 0; k < used.size(); ++k) {
+      std::vector<cv::Point2f> projected;
+      cv::projectPoints(object, rvecs[k], tvecs[k], K, dist, projected);
+      double sum = 0.0, worst = 0.0;
+      for (std::size_t j = 0; j < projected.size(); ++j) {
+        const double e = cv::norm(projected[j] - image_points[k][j]);
+        sum += e * e;
+        worst = std::max(worst, e);
+      }
+      ViewResidual& r = result.views[static_cast<std::size_t>(used[k])];
+      r.rms_px = std::sqrt(sum / static_cast<double>(projected.size()));
+      r.max_px = worst;
+      rms.push_back(r.rms_px);
+    }
+    const double limit = std::max(options.reject_floor_px, options.reject_factor * Median(rms));
+    std::vector<int> kept;
+    for (std::size_t k = 0; k < used.size(); ++k) {
+      if (rms[k] > limit)
+        result.views[static_cast<std::size_t>(used[k])].rejected = true;
+      else
+        kept.push_back(used[k]);
+    }
+    if (kept.size() == used.size()) break;
+    if (static_cast<int>(kept.size()) < options.min_views)
+      throw too_few(std::to_string(used.size() - kept.size()) + " of " +
+                    std::to_string(used.size()) +
+                    Format(" views were rejected for reprojection errors over %.2f px, leaving %g",
+                           limit, static_cast<double>(kept.size())));
+    if (round + 1 >= options.max_rounds)
+      throw CalibrationError(Format(
+          "camera calibration: after %g rounds of rejection, views still reproject worse than "
+          "%.2f px (the median view: %.2f px): the corners of some views are wrong",
+          static_cast<double>(options.max_rounds), limit, Median(rms)));
+    used = kept;
+  }
+
+  // The board's orientations must differ: Zhang's method needs planes that are not parallel.
+  double spread_deg = 0.0;
+  std::vector<Eigen::Vector3d> normals;
+  for (std::size_t k = 0; k < used.size(); ++k)
+    normals.push_back(PoseOf(rvecs[k], tvecs[k]).linear().col(2));
+  for (std::size_t a = 0; a < normals.size(); ++a)
+    for (std::size_t b = a + 1; b < normals.size(); ++b)
+      spread_deg = std::max(
+          spread_deg, std::acos(std::clamp(normals[a].dot(normals[b]), -1.0, 1.0)) * 180.0 / M_PI);
+  if (spread_deg < options.min_tilt_spread_deg)
+    throw CalibrationError(Format(
+        "camera calibration: the board's orientation differs by at most %.1f deg between the "
+        "views: the focal length cannot be told from the distance. Tilt the board (or the "
+        "camera) by at least %.0f deg between views, in more than one direction",
+        spread_deg, options.min_tilt_spread_deg));
+
+  hw::CameraIntrinsics& k = result.intrinsics;
+  k.width_px = width_px;
+  k.height_px = height_px;
+  k.fx_px = K.at<double>(0, 0);
+  k.fy_px = K.at<double>(1, 1);
+  k.cx_px = K.at<double>(0, 2);
+  k.cy_px = K.at<double>(1, 2);
+  for (int i = 0; i < 5; ++i) k.distortion[static_cast<std::size_t>(i)] = dist.at<double>(i);
+  result.fx_sd_px = std_intrinsics.at<double>(0);
+  result.fy_sd_px = std_intrinsics.at<double>(1);
+  result.cx_sd_px = std_intrinsics.at<double>(2);
+  result.cy_sd_px = std_intrinsics.at<double>(3);
+  const double relative = std::max(result.fx_sd_px / k.fx_px, result.fy_sd_px / k.fy_px);
+  if (!(relative <= options.max_focal_relative_sd))
+    throw CalibrationError(Format(
+        "camera calibration: the focal length is not determined (its standard deviation is "
+        "%.2f %% of it, at most %.2f %% is accepted): more views, tilted further, filling more "
+        "of the image",
+        relative * 100.0, options.max_focal_relative_sd * 100.0));
+  result.X_CameraBoard.assign(views.size(), hw::Pose::Identity());
+  for (std::size_t i = 0; i < used.size(); ++i)
+    result.X_CameraBoard[static_cast<std::size_t>(used[i])] = PoseOf(rvecs[i], tvecs[i]);
+  result.kept = static_cast<int>(used.size());
+  return result;
+}
+
+}  // namespace binpick::perception

@@ -1,0 +1,209 @@
+// Camera intrinsics from checkerboard views: synthetic views of a known camera (its projection,
+// distortion included, from known board poses, with corner noise), and a board rendered into an
+// image for the detector. Every answer is known; the tolerances are the issue's.
+#include <cmath>
+#include <cstdio>
+#include <random>
+
+#include <gtest/gtest.h>
+
+#include <binpick/perception/calibration.hpp>
+#include <binpick/perception/image.hpp>
+
+namespace binpick::perception {
+namespace {
+
+hw::CameraIntrinsics TrueCamera() {
+  hw::CameraIntrinsics k;
+  k.width_px = 1280;
+  k.height_px = 1024;
+  k.fx_px = 1812.0;
+  k.fy_px = 1806.0;
+  k.cx_px = 646.5;
+  k.cy_px = 505.2;
+  k.distortion = {-0.12, 0.08, 0.0007, -0.0004, 0.0};
+  return k;
+}
+
+const Checkerboard kBoard{9, 6, 0.020};
+
+// The camera's pose in the board's frame: looking at the board's centre from `distance_m`, turned
+// about the board's x and y by the given angles.
+hw::Pose CameraPose(double tilt_x_deg, double tilt_y_deg, double distance_m, double spin_deg) {
+  const Eigen::Vector3d centre(4 * kBoard.square_m, 2.5 * kBoard.square_m, 0.0);
+  const Eigen::Matrix3d R = (Eigen::AngleAxisd(tilt_x_deg * M_PI / 180, Eigen::Vector3d::UnitX()) *
+                             Eigen::AngleAxisd(tilt_y_deg * M_PI / 180, Eigen::Vector3d::UnitY()) *
+                             Eigen::AngleAxisd(spin_deg * M_PI / 180, Eigen::Vector3d::UnitZ()))
+                                .toRotationMatrix();
+  hw::Pose X = hw::Pose::Identity();
+  X.linear() = R;  // the camera's z along the board's z: it looks at the board from z < 0
+  X.translation() = centre - distance_m * R.col(2);
+  return X;
+}
+
+// The corners as the true camera sees them from X_BoardCamera, with Gaussian noise.
+CornerView View(const hw::Pose& X_BoardCamera, double noise_px, std::mt19937_64& rng) {
+  CameraModel camera;
+  camera.intrinsics = TrueCamera();
+  camera.X_BaseCamera = X_BoardCamera;  // the board's frame as the base
+  std::normal_distribution<double> noise(0.0, noise_px);
+  CornerView view;
+  view.found = true;
+  for (const Eigen::Vector3d& p : kBoard.Corners()) {
+    const std::optional<Eigen::Vector2d> px = camera.Project(p);
+    EXPECT_TRUE(px.has_value());
+    view.corners_px.push_back(*px + Eigen::Vector2d(noise(rng), noise(rng)));
+  }
+  return view;
+}
+
+std::vector<CornerView> TiltedViews(int n, double noise_px, std::uint64_t seed) {
+  std::mt19937_64 rng(seed);
+  std::uniform_real_distribution<double> tilt(-30.0, 30.0), distance(0.30, 0.42), spin(-20.0, 20.0);
+  std::vector<CornerView> views;
+  for (int i = 0; i < n; ++i)
+    views.push_back(
+        View(CameraPose(tilt(rng), tilt(rng), distance(rng), spin(rng)), noise_px, rng));
+  return views;
+}
+
+TEST(CameraCalibration, IntrinsicsFromSixteenNoisyViewsAreWithinTheTolerances) {
+  const std::vector<CornerView> views = TiltedViews(16, 0.1, 1);
+  const IntrinsicsResult r = CalibrateIntrinsics(views, kBoard, 1280, 1024);
+  const hw::CameraIntrinsics truth = TrueCamera();
+  std::printf(
+      "fx %.2f px (true %.2f), fy %.2f (%.2f), cx %.2f (%.2f), cy %.2f (%.2f), rms %.3f px\n",
+      r.intrinsics.fx_px, truth.fx_px, r.intrinsics.fy_px, truth.fy_px, r.intrinsics.cx_px,
+      truth.cx_px, r.intrinsics.cy_px, truth.cy_px, r.rms_px);
+  EXPECT_NEAR(r.intrinsics.fx_px / truth.fx_px, 1.0, 0.005);  // 0.5 %
+  EXPECT_NEAR(r.intrinsics.fy_px / truth.fy_px, 1.0, 0.005);
+  EXPECT_NEAR(r.intrinsics.cx_px, truth.cx_px, 1.0);  // 1 px
+  EXPECT_NEAR(r.intrinsics.cy_px, truth.cy_px, 1.0);
+  EXPECT_NEAR(r.intrinsics.distortion[0], truth.distortion[0], 0.02);
+  EXPECT_LT(r.rms_px, 0.2);  // the noise is 0.1 px per coordinate
+  EXPECT_EQ(r.kept, 16);
+  for (const ViewResidual& v : r.views) EXPECT_FALSE(v.rejected) << v.view;
+  EXPECT_GT(r.fx_sd_px, 0.0);
+}
+
+TEST(CameraCalibration, AViewWithWrongCornersIsRejectedAndTheRestStillCalibrates) {
+  std::vector<CornerView> views = TiltedViews(16, 0.1, 2);
+  std::mt19937_64 rng(7);
+  std::normal_distribution<double> shift(0.0, 3.0);
+  for (Eigen::Vector2d& c : views[4].corners_px) c += Eigen::Vector2d(shift(rng), shift(rng));
+  const IntrinsicsResult r = CalibrateIntrinsics(views, kBoard, 1280, 1024);
+  EXPECT_TRUE(r.views[4].rejected);
+  EXPECT_GT(r.views[4].rms_px, 1.0);
+  EXPECT_EQ(r.kept, 15);
+  EXPECT_NEAR(r.intrinsics.fx_px / TrueCamera().fx_px, 1.0, 0.005);
+  EXPECT_NEAR(r.intrinsics.cx_px, TrueCamera().cx_px, 1.0);
+}
+
+TEST(CameraCalibration, TooFewViewsAreRefusedWithTheCount) {
+  std::vector<CornerView> views = TiltedViews(5, 0.1, 3);
+  views.push_back({false, "no 9 x 6 checkerboard in the image", {}});
+  try {
+    CalibrateIntrinsics(views, kBoard, 1280, 1024);
+    FAIL() << "calibrated from 5 views";
+  } catch (const CalibrationError& e) {
+    EXPECT_STREQ(e.what(),
+                 "camera calibration: 5 of 6 views show the board (1 without it); 8 views of the "
+                 "whole board are needed (from different directions)");
+  }
+}
+
+TEST(CameraCalibration, ViewsAllFromOneDirectionAreDegenerate) {
+  // Twelve views, the board always square to the camera: only distance and position change.
+  std::mt19937_64 rng(4);
+  std::vector<CornerView> views;
+  for (int i = 0; i < 12; ++i) {
+    hw::Pose X = CameraPose(0.0, 0.0, 0.30 + 0.01 * i, 0.0);
+    X.translation().x() += 0.004 * (i % 4);
+    views.push_back(View(X, 0.1, rng));
+  }
+  try {
+    CalibrateIntrinsics(views, kBoard, 1280, 1024);
+    FAIL() << "calibrated from parallel views";
+  } catch (const CalibrationError& e) {
+    // The poses of a degenerate calibration are themselves uncertain: under a degree apart.
+    EXPECT_NE(std::string(e.what()).find("the board's orientation differs by at most 0."),
+              std::string::npos)
+        << e.what();
+  }
+}
+
+TEST(CameraCalibration, ASquareBoardIsRefused) {
+  EXPECT_THROW((Checkerboard{7, 7, 0.02}.Check()), CalibrationError);
+  EXPECT_THROW((Checkerboard{9, 6, 0.0}.Check()), CalibrationError);
+}
+
+// A board rendered by an ideal pinhole camera (no distortion), 4 x 4 samples a pixel, white
+// around it; dark squares 20, light 230 grey levels.
+std::vector<std::uint8_t> Render(const hw::Pose& X_BoardCamera, const hw::CameraIntrinsics& k) {
+  std::vector<std::uint8_t> image(static_cast<std::size_t>(k.width_px * k.height_px), 230);
+  const Eigen::Matrix3d R = X_BoardCamera.linear();
+  const Eigen::Vector3d o = X_BoardCamera.translation();
+  for (int v = 0; v < k.height_px; ++v) {
+    for (int u = 0; u < k.width_px; ++u) {
+      double sum = 0.0;
+      for (int sv = 0; sv < 4; ++sv) {
+        for (int su = 0; su < 4; ++su) {
+          // OpenCV's pixel centres are at integer coordinates.
+          const double x = (u - 0.375 + 0.25 * su - k.cx_px) / k.fx_px;
+          const double y = (v - 0.375 + 0.25 * sv - k.cy_px) / k.fy_px;
+          const Eigen::Vector3d ray = R * Eigen::Vector3d(x, y, 1.0);
+          const double t = -o.z() / ray.z();
+          const Eigen::Vector3d p = o + t * ray;
+          const int i = static_cast<int>(std::floor(p.x() / kBoard.square_m));
+          const int j = static_cast<int>(std::floor(p.y() / kBoard.square_m));
+          const bool on_board =
+              i >= -1 && i < kBoard.inner_cols && j >= -1 && j < kBoard.inner_rows;
+          sum += on_board && ((i + j) % 2 == 0) ? 20.0 : 230.0;
+        }
+      }
+      image[static_cast<std::size_t>(v * k.width_px + u)] =
+          static_cast<std::uint8_t>(std::lround(sum / 16.0));
+    }
+  }
+  return image;
+}
+
+TEST(CameraCalibration, FindsTheCornersOfARenderedBoardToATenthOfAPixelOnAverage) {
+  hw::CameraIntrinsics k = TrueCamera();
+  k.distortion = {0, 0, 0, 0, 0};
+  const hw::Pose X = CameraPose(18.0, -12.0, 0.35, 8.0);
+  const std::vector<std::uint8_t> image = Render(X, k);
+  const CornerView found = FindCheckerboard(image, k.width_px, k.height_px, kBoard);
+  ASSERT_TRUE(found.found) << found.why_not;
+  CameraModel camera;
+  camera.intrinsics = k;
+  camera.X_BaseCamera = X;
+  const std::vector<Eigen::Vector3d> corners = kBoard.Corners();
+  ASSERT_EQ(found.corners_px.size(), corners.size());
+  // OpenCV may number the corners from either end of the board: compare with the nearer order.
+  double forward = 0.0, backward = 0.0, forward_max = 0.0, backward_max = 0.0;
+  for (std::size_t i = 0; i < corners.size(); ++i) {
+    const Eigen::Vector2d truth = *camera.Project(corners[i]);
+    const double f = (found.corners_px[i] - truth).norm();
+    const double b = (found.corners_px[corners.size() - 1 - i] - truth).norm();
+    forward += f / static_cast<double>(corners.size());
+    backward += b / static_cast<double>(corners.size());
+    forward_max = std::max(forward_max, f);
+    backward_max = std::max(backward_max, b);
+  }
+  EXPECT_LT(std::min(forward, backward), 0.1);  // mean, px
+  EXPECT_LT(forward < backward ? forward_max : backward_max, 0.25);
+}
+
+TEST(CameraCalibration, AnImageWithoutTheBoardSaysSo) {
+  const std::vector<std::uint8_t> grey(640 * 480, 128);
+  const CornerView v = FindCheckerboard(grey, 640, 480, kBoard);
+  EXPECT_FALSE(v.found);
+  EXPECT_EQ(v.why_not, "no 9 x 6 checkerboard in the image");
+  const CornerView wrong = FindCheckerboard(grey, 640, 479, kBoard);
+  EXPECT_FALSE(wrong.found);
+  EXPECT_EQ(wrong.why_not, "the image is empty or its size does not match its pixels");
+}
+
+}  // namespace
+}  // namespace binpick::perception
