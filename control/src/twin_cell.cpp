@@ -94,7 +94,10 @@ void TwinCell::StartKukaTwin(const TwinCellOptions& o, twin::krl::Module program
   pc.robot.kuka.listen_address = "127.0.0.1";
   pc.robot.kuka.controller_address = "127.0.0.1";
   pc.robot.kuka.port = 0;
-  kuka_ = std::make_unique<hw::KukaRobot>("robot", pc, clock_);
+  // Its silence limit is the virtual controller's own wait for an answer (2 s): the controller
+  // steps the physics and the scanner inside its cycle, which on a slow machine (a sanitizer
+  // build) can take longer than the cell's ten cycles without the controller being gone.
+  kuka_ = std::make_unique<hw::KukaRobot>("robot", pc, clock_, std::chrono::milliseconds(2000));
   kuka_->Configure();
   kuka_->Activate();
 

@@ -50,12 +50,13 @@ class Running {
 
 }  // namespace
 
-KukaRobot::KukaRobot(std::string name, const CellConfig& config, std::shared_ptr<const Clock> clock)
+KukaRobot::KukaRobot(std::string name, const CellConfig& config, std::shared_ptr<const Clock> clock,
+                     std::chrono::milliseconds silence)
     : Robot(std::move(name)),
       config_(config),
       kinematics_(config.calibration.X_FlangeTcp),
       clock_(std::move(clock)),
-      silence_(10 * config.robot.kuka.cycle),
+      silence_(silence.count() > 0 ? silence : 10 * config.robot.kuka.cycle),
       history_(static_cast<std::size_t>(
                    std::max<long>(16, config.robot.pose_history / config.robot.kuka.cycle)),
                std::chrono::duration_cast<Timestamp>(silence_)),

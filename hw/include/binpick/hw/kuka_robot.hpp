@@ -61,7 +61,11 @@ struct LatencySummary {
 /// Threading: as hw::Robot. Poses are published every cycle on the cell clock (host steady clock).
 class KukaRobot final : public Robot {
  public:
-  KukaRobot(std::string name, const CellConfig& config, std::shared_ptr<const Clock> clock);
+  /// `silence`: how long the controller may stay silent (wall time) before its link is closed;
+  /// zero, ten of its cycles, as on the cell. The twin's controller, which runs the physics and
+  /// the scanner inside its cycle, takes longer on a slow machine without being silent.
+  KukaRobot(std::string name, const CellConfig& config, std::shared_ptr<const Clock> clock,
+            std::chrono::milliseconds silence = std::chrono::milliseconds(0));
   ~KukaRobot() override;
 
   CommandResult Execute(const RobotCommand& command, std::chrono::milliseconds timeout) override;
