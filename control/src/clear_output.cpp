@@ -9,6 +9,7 @@
 #include <lodepng.h>
 
 #include <binpick/hw/errors.hpp>
+#include <binpick/hw/kuka_robot.hpp>
 
 #include "commands.hpp"
 
@@ -172,6 +173,20 @@ nlohmann::json ClearPictures::List() const {
   for (const char* p : kPictures)
     if (std::filesystem::exists(folder_ / p)) pictures.push_back(p);
   return pictures;
+}
+
+nlohmann::json KukaLinkJson(const hw::KukaRobot& robot) {
+  const hw::KukaLinkStats s = robot.LinkStats();
+  const hw::LatencySummary l = robot.Latency();
+  const auto us = [](std::chrono::nanoseconds t) {
+    return std::chrono::duration<double, std::micro>(t).count();
+  };
+  return {{"frames", s.frames},
+          {"answered", s.answered},
+          {"malformed", s.malformed},
+          {"silences", s.silences},
+          {"refused_peers", s.refused_peers},
+          {"answer_latency_us", {{"p50", us(l.p50)}, {"p99", us(l.p99)}, {"max", us(l.max)}}}};
 }
 
 nlohmann::json ControllerReportJson(const ClearReport& r) {

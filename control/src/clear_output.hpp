@@ -12,6 +12,10 @@
 #include <binpick/perception/cloud.hpp>
 #include <binpick/perception/detect.hpp>
 
+namespace binpick::hw {
+class KukaRobot;
+}
+
 namespace binpick::control::internal {
 
 /// Creates the folder and checks now, not after a long simulation, that it can be written.
@@ -46,6 +50,9 @@ class ClearPictures {
   perception::Cloud last_cloud_;
   perception::DetectResult last_detections_;
 };
+
+/// The KUKA link's counters and answer latency (µs) as report.json carries them.
+nlohmann::json KukaLinkJson(const hw::KukaRobot& robot);
 
 /// The cell controller's report as report.json carries it: counts, times (s), the tube's mouth
 /// (mm), the log.

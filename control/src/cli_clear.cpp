@@ -120,19 +120,10 @@ int Clear(CliContext& ctx, const ClearArgs& a) {
     r.stop_reason += " (the KUKA twin's program ended: " + ended + ")";
   nlohmann::json kuka_json;
   if (const hw::KukaRobot* kuka = cell->Kuka()) {
-    const hw::KukaLinkStats s = kuka->LinkStats();
-    const hw::LatencySummary l = kuka->Latency();
-    kuka_json = {{"program", std::filesystem::path(a.krl).filename().string()},
-                 {"mode", a.real_time ? "real-time" : "lock-step"},
-                 {"frames", s.frames},
-                 {"answered", s.answered},
-                 {"malformed", s.malformed},
-                 {"silences", s.silences},
-                 {"late_answers", cell->Controller()->LateAnswers()},
-                 {"answer_latency_us",
-                  {{"p50", std::chrono::duration<double, std::micro>(l.p50).count()},
-                   {"p99", std::chrono::duration<double, std::micro>(l.p99).count()},
-                   {"max", std::chrono::duration<double, std::micro>(l.max).count()}}}};
+    kuka_json = KukaLinkJson(*kuka);
+    kuka_json.update({{"program", std::filesystem::path(a.krl).filename().string()},
+                      {"mode", a.real_time ? "real-time" : "lock-step"},
+                      {"late_answers", cell->Controller()->LateAnswers()}});
   }
 
   // What the twin knows: where every pellet ended, and what the robot touched.

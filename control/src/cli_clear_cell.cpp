@@ -147,23 +147,12 @@ int ClearCell(CliContext& ctx, const hw::CellConfig& cfg, const std::string& rep
     r = controller.Run();
   }
   pictures.Finish(r.cleared);
-  const hw::KukaLinkStats link = robot.LinkStats();
-  const hw::LatencySummary latency = robot.Latency();
   nlohmann::json json = ControllerReportJson(r);
   json.update({{"config", cfg.source.string()},
                {"robot", "kuka"},
                {"wall_time_s",
                 std::chrono::duration<double>(std::chrono::steady_clock::now() - wall0).count()},
-               {"kuka_link",
-                {{"frames", link.frames},
-                 {"answered", link.answered},
-                 {"malformed", link.malformed},
-                 {"silences", link.silences},
-                 {"refused_peers", link.refused_peers},
-                 {"answer_latency_us",
-                  {{"p50", std::chrono::duration<double, std::micro>(latency.p50).count()},
-                   {"p99", std::chrono::duration<double, std::micro>(latency.p99).count()},
-                   {"max", std::chrono::duration<double, std::micro>(latency.max).count()}}}}},
+               {"kuka_link", KukaLinkJson(robot)},
                {"pictures", pictures.List()}});
   WriteText(out / "report.json", json.dump(2) + "\n");
   for (hw::Device* d : std::initializer_list<hw::Device*>{&robot, camera.get(), scanner.get()})
