@@ -115,7 +115,8 @@ namespace {
 
 // A PC that accepts the connection and reads, but never answers.
 struct SilentPc {
-  int server = -1, port = 0, client = -1;
+  int server = -1, port = 0;
+  std::atomic<int> client{-1};  // set by the accepting thread, shut down by the destructor
   std::thread thread;
   std::atomic<bool> done{false};
   SilentPc() {
