@@ -295,7 +295,9 @@ void KukaRobot::Answer(int client, const rsi::RobFrame& frame, Timestamp receive
     sen.parameter = last.parameter;
     sen.speed = last.speed;
     sen.ipoc = frame.ipoc;
-    lock.unlock();
+    // Only a lock the try took can be released: unlocking a busy one's would throw (EPERM) on
+    // the cycle thread and end the process.
+    if (lock.owns_lock()) lock.unlock();
     char out[512];
     const std::size_t len = rsi::FormatSen(sen, out);
     const ssize_t sent = ::send(client, out, len, MSG_NOSIGNAL | MSG_DONTWAIT);
