@@ -22,7 +22,8 @@ add_executable(binpick_unit_tests
 target_link_libraries(binpick_unit_tests PRIVATE binpick::hw binpick::perception binpick::control binpick_flags
                                                  GTest::gtest GTest::gtest_main)
 target_compile_definitions(binpick_unit_tests PRIVATE
-  BINPICK_SCENES_DIR="${BINPICK_SCENES_DIR}" BINPICK_KRL_DIR="${PROJECT_SOURCE_DIR}/krl")
+  BINPICK_SCENES_DIR="${BINPICK_SCENES_DIR}" BINPICK_KRL_DIR="${PROJECT_SOURCE_DIR}/krl"
+  BINPICK_WITH_SCANCONTROL_SDK=$<BOOL:${BINPICK_WITH_SCANCONTROL_SDK}>)
 target_include_directories(binpick_unit_tests PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
 gtest_discover_tests(binpick_unit_tests DISCOVERY_TIMEOUT 60 PROPERTIES LABELS unit)
 

@@ -110,15 +110,11 @@ int ClearCell(CliContext& ctx, const hw::CellConfig& cfg, const std::string& rep
           << cfg.robot.kuka.controller_address << " to connect to " << cfg.robot.kuka.listen_address
           << ":" << robot.Port() << "\n"
           << std::flush;
-  const auto until = std::chrono::steady_clock::now() + robot_wait;
-  while (!(robot.Connected() && robot.LinkStats().answered > 5)) {
-    if (std::chrono::steady_clock::now() > until) {
-      ctx.err << "binpick clear: no controller connected within " << robot_wait.count()
-              << " ms: is OrientedPickingWithScan running and BinpickRsi.xml pointing at this "
-                 "PC? (--robot-wait-s gives it longer)\n";
-      return kExitUnreachable;
-    }
-    std::this_thread::sleep_for(std::chrono::milliseconds(10));
+  if (!robot.WaitConnected(robot_wait)) {
+    ctx.err << "binpick clear: no controller connected within " << robot_wait.count()
+            << " ms: is OrientedPickingWithScan running and BinpickRsi.xml pointing at this "
+               "PC? (--robot-wait-s gives it longer)\n";
+    return kExitUnreachable;
   }
 
   const auto wall0 = std::chrono::steady_clock::now();

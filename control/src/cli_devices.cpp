@@ -263,12 +263,9 @@ int DryRun(CliContext& ctx, const hw::CellConfig& cfg, std::chrono::milliseconds
     try {
       hw::KukaRobot robot("robot", cfg, std::make_shared<hw::SteadyClock>());
       robot.Configure();
-      const auto deadline = std::chrono::steady_clock::now() + robot_wait;
-      while (std::chrono::steady_clock::now() < deadline &&
-             (!robot.Connected() || robot.LinkStats().answered < 5))
-        std::this_thread::sleep_for(std::chrono::milliseconds(10));
+      const bool connected = robot.WaitConnected(robot_wait);
       const hw::KukaLinkStats link = robot.LinkStats();
-      if (link.answered >= 5) {
+      if (connected) {
         const hw::RobotState state = robot.LatestState();
         report("robot", "kuka", !state.fault,
                "the controller at " + cfg.robot.kuka.controller_address + " is connected: TCP " +

@@ -14,10 +14,6 @@
 #include <binpick/twin/krl.hpp>
 #include <binpick/twin/virtual_controller.hpp>
 
-#ifndef BINPICK_KRL_PROGRAM
-#define BINPICK_KRL_PROGRAM "krl/OrientedPickingWithScan.src"
-#endif
-
 namespace binpick::control::internal {
 
 namespace {
@@ -109,14 +105,11 @@ void TwinCell::StartKukaTwin(const TwinCellOptions& o, twin::krl::Module program
   controller_ = std::make_unique<twin::VirtualController>(pc, std::move(vo));
   controller_->Start(std::move(program), std::move(data));
   // The program's start: BAS, the RSI objects, ST_ETHERNET's connect, the first exchanges.
-  const auto until = std::chrono::steady_clock::now() + std::chrono::seconds(10);
-  while (!(kuka_->Connected() && kuka_->LinkStats().answered > 2)) {
+  if (!kuka_->WaitConnected(std::chrono::seconds(10), 3)) {
     if (!controller_->Outcome().empty())
       throw Error("the KUKA twin's program ended before it connected: " + controller_->Outcome());
-    if (std::chrono::steady_clock::now() > until)
-      throw Error("the KUKA twin's controller did not connect to 127.0.0.1:" +
-                  std::to_string(kuka_->Port()) + " within 10 s");
-    std::this_thread::sleep_for(std::chrono::milliseconds(5));
+    throw Error("the KUKA twin's controller did not connect to 127.0.0.1:" +
+                std::to_string(kuka_->Port()) + " within 10 s");
   }
   spdlog::info("KUKA twin: {} runs on the virtual controller, connected to port {}",
                o.krl_program.filename().string(), kuka_->Port());

@@ -187,20 +187,14 @@ void KukaRobot::CycleLoop() {
     ::inet_ntop(AF_INET, &peer.sin_addr, text, sizeof text);
     if (config_.robot.kuka.controller_address != text) {
       ::close(client);
-      {
-        std::lock_guard lock(state_mutex_);
-        ++stats_.refused_peers;
-      }
+      ++refused_peers_;  // an atomic: the cycle thread takes no blocking lock
       Event(true, "refused a connection from %s: only %s is the controller", text,
             config_.robot.kuka.controller_address.c_str());
       continue;
     }
     const int one = 1;
     ::setsockopt(client, IPPROTO_TCP, TCP_NODELAY, &one, sizeof one);
-    {
-      std::lock_guard lock(state_mutex_);
-      ++stats_.connections;
-    }
+    ++connections_;
     Event(false, "the controller %s connected", text);
     Serve(client, text);
     ::close(client);
@@ -219,17 +213,15 @@ void KukaRobot::Serve(int client, const std::string& peer) {
     pollfd p{client, POLLIN, 0};
     const int ready = ::poll(&p, 1, 5);
     const auto now = std::chrono::steady_clock::now();
-    if (ready <= 0) {
-      if (now - last_frame > silence_) {
-        std::lock_guard lock(state_mutex_);
-        ++stats_.silences;
-        Event(true, "the controller %s sent nothing for %lld ms: closing the link", peer.c_str(),
-              static_cast<long long>(
-                  std::chrono::duration_cast<std::chrono::milliseconds>(now - last_frame).count()));
-        return;
-      }
-      continue;
+    // Silent: nothing, or nothing that frames a <Rob> with an IPOC (garbage, empty documents).
+    if (now - last_frame > silence_) {
+      ++silences_;
+      Event(true, "the controller %s sent no <Rob> for %lld ms: closing the link", peer.c_str(),
+            static_cast<long long>(
+                std::chrono::duration_cast<std::chrono::milliseconds>(now - last_frame).count()));
+      return;
     }
+    if (ready <= 0) continue;
     const ssize_t n = ::recv(client, chunk, sizeof chunk, MSG_DONTWAIT);
     if (n == 0 || (n < 0 && errno != EAGAIN && errno != EINTR)) {
       Event(true, "the controller %s closed the link%s", peer.c_str(),
@@ -239,10 +231,9 @@ void KukaRobot::Serve(int client, const std::string& peer) {
     if (n < 0) continue;
     const Timestamp received = clock_->Now();
     if (!framer.Append({chunk, static_cast<std::size_t>(n)})) {
-      std::lock_guard lock(state_mutex_);
-      stats_.overflows = framer.Overflows();
+      ++overflows_;
       Event(true, "more than %zu bytes without </Rob> from %s: dropped as garbage",
-            std::size_t{16384}, peer.c_str());
+            framer.Capacity(), peer.c_str());
     }
     // The newest whole document of this read is answered; older ones are late already.
     rsi::RobFrame newest;
@@ -312,6 +303,9 @@ void KukaRobot::Answer(int client, const rsi::RobFrame& frame, Timestamp receive
           std::chrono::duration_cast<std::chrono::nanoseconds>(answered - read_at).count();
       latency_next_ = (latency_next_ + 1) % latencies_ns_.size();
       latency_count_ = std::min(latency_count_ + 1, latencies_ns_.size());
+      latency_max_ns_ = std::max(
+          latency_max_ns_,
+          latencies_ns_[(latency_next_ + latencies_ns_.size() - 1) % latencies_ns_.size()]);
     }
     ++stats_.frames;
     state_.stamp = received;
@@ -334,8 +328,25 @@ void KukaRobot::SetTarget(const Target& t) {
 }
 
 KukaLinkStats KukaRobot::LinkStats() const {
-  std::lock_guard lock(state_mutex_);
-  return stats_;
+  KukaLinkStats s;
+  {
+    std::lock_guard lock(state_mutex_);
+    s = stats_;
+  }
+  s.connections = connections_.load();
+  s.refused_peers = refused_peers_.load();
+  s.silences = silences_.load();
+  s.overflows = overflows_.load();
+  return s;
+}
+
+bool KukaRobot::WaitConnected(std::chrono::milliseconds timeout, std::uint64_t answers) const {
+  const auto until = std::chrono::steady_clock::now() + timeout;
+  while (!(Connected() && LinkStats().answered >= answers)) {
+    if (std::chrono::steady_clock::now() >= until) return false;
+    std::this_thread::sleep_for(std::chrono::milliseconds(5));
+  }
+  return true;
 }
 
 LatencySummary KukaRobot::Latency() const {
@@ -348,6 +359,10 @@ LatencySummary KukaRobot::Latency() const {
   LatencySummary s;
   s.count = v.size();
   if (v.empty()) return s;
+  {
+    std::lock_guard lock(state_mutex_);
+    s.max = std::chrono::nanoseconds(latency_max_ns_);
+  }
   std::sort(v.begin(), v.end());
   const auto at = [&](double q) {
     return std::chrono::nanoseconds(
@@ -355,7 +370,6 @@ LatencySummary KukaRobot::Latency() const {
   };
   s.p50 = at(0.50);
   s.p99 = at(0.99);
-  s.max = std::chrono::nanoseconds(v.back());
   return s;
 }
 

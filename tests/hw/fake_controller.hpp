@@ -29,6 +29,7 @@ class FakeController {
   std::atomic<bool> double_once{false};     // two documents in one write
   std::atomic<bool> ipoc_back_once{false};  // an IPOC below the last
   std::atomic<bool> silent{false};          // stops sending, keeps the connection
+  std::atomic<bool> only_garbage{false};    // sends, every cycle, a document that does not parse
   std::atomic<bool> vanish_on_ack{false};   // closes the connection once it acknowledged
   std::atomic<bool> never_ack{false};       // ignores commands
   std::atomic<int> wrong_status_on_ack{0};  // reports this instead of the acknowledgement
@@ -40,6 +41,7 @@ class FakeController {
   std::atomic<int> sen_received{0};
   std::atomic<int> ipoc_mismatches{0};
   std::atomic<int> max_command_seen{0};
+  std::atomic<int> last_command_seen{0};  // in the newest <Sen>
 
   void Start(int port, const std::string& from = "127.0.0.1") {
     thread_ = std::thread([this, port, from] { Run(port, from); });
@@ -100,6 +102,7 @@ class FakeController {
       const std::size_t n = rsi::FormatRob(rob, text);
       std::string out(text, n);
       if (garbage_once.exchange(false)) out = "<Rob><RIst X=\"oops\"/></Rob>\r\n" + out;
+      if (only_garbage) out = "<Rob><RIst X=\"oops\"/></Rob>\r\n";
       if (double_once.exchange(false)) {
         rsi::RobFrame older = rob;
         older.ipoc = rob.ipoc - 1;
@@ -123,6 +126,7 @@ class FakeController {
         ++sen_received;
         if (sen.ipoc != rob.ipoc) ++ipoc_mismatches;
         max_command_seen = std::max(max_command_seen.load(), sen.command);
+        last_command_seen = sen.command;
         // The KRL program's side of the handshake.
         const int st = status_;
         if (sen.command == 0) {

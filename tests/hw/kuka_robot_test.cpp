@@ -71,6 +71,9 @@ TEST_F(KukaRobotTest, ACommandRunsTheWholeHandshakeAndEveryAnswerEchoesItsIpoc) 
   EXPECT_EQ(s.malformed, 0u);
   EXPECT_GE(s.frames, 7u);  // five cycles of motion and the handshake's own
   EXPECT_EQ(s.answered, s.frames);
+  // What the controller received: an answer to every <Rob> it sent but the empty first one (a
+  // late one at most for the <Rob> in flight when the counters were read).
+  EXPECT_GE(controller.sen_received.load() + 1, static_cast<int>(s.frames));
   // Poses were published every cycle on the cell clock.
   const PoseHistory h = robot.PosesBetween(r.acknowledged, r.done);
   EXPECT_GE(h.Size(), 4u);
@@ -141,6 +144,23 @@ TEST_F(KukaRobotTest, ASilentControllerIsDisconnectedAfterTenCycles) {
   EXPECT_EQ(robot.LinkStats().silences, 1u);
 }
 
+TEST_F(KukaRobotTest, AControllerSendingOnlyGarbageIsTakenForSilent) {
+  Connect();
+  controller.never_ack = true;
+  std::thread babble([&] {
+    std::this_thread::sleep_for(60ms);
+    controller.only_garbage = true;  // a document every 12 ms, none with an IPOC
+  });
+  const auto t0 = std::chrono::steady_clock::now();
+  const CommandResult r = robot.Execute(CameraPoseCommand{kTarget}, 5s);
+  babble.join();
+  EXPECT_EQ(r.status, CommandStatus::kDisconnected) << r.detail;
+  EXPECT_LT(std::chrono::steady_clock::now() - t0, 1s);
+  for (int i = 0; i < 100 && robot.LinkStats().silences == 0; ++i) std::this_thread::sleep_for(5ms);
+  EXPECT_EQ(robot.LinkStats().silences, 1u);
+  EXPECT_GT(robot.LinkStats().malformed, 3u);
+}
+
 TEST_F(KukaRobotTest, AnUnexpectedStatusIsAFault) {
   Connect();
   controller.wrong_status_on_ack = 5;  // a scan's acknowledgement for a camera pose
@@ -170,7 +190,9 @@ TEST_F(KukaRobotTest, NoAnswerInTimeIsATimeoutAndTheRobotIsToldToStop) {
   const CommandResult r = robot.Execute(CameraPoseCommand{kTarget}, 200ms);
   EXPECT_EQ(r.status, CommandStatus::kTimeout) << r.detail;
   std::this_thread::sleep_for(50ms);
-  EXPECT_EQ(controller.Status(), 0);
+  // The command was sent, and then the 0 that tells the program to stop.
+  EXPECT_EQ(controller.max_command_seen.load(), static_cast<int>(kuka::Command::kCameraPose));
+  EXPECT_EQ(controller.last_command_seen.load(), 0);
 }
 
 TEST_F(KukaRobotTest, StopEndsARunningCommand) {

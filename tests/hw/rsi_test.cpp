@@ -132,7 +132,7 @@ TEST(Rsi, FormattedDocumentsParseBackToTheSameValues) {
   EXPECT_EQ(FormatSen(s, tiny), 0u);
 }
 
-TEST(RsiFramer, CutsAStreamIntoDocumentsAcrossPartialAndDoubleReads) {
+TEST(RsiFramer, CutsAStreamIntoDocumentsAcrossSplitAndDoubleReads) {
   Framer framer("</Rob>");
   // An empty first frame, CR LF, then two documents in one read, the third split in three.
   const std::string stream = "<Rob Type=\"KUKA\"></Rob>\r\n" + kRob + "\r\n" + kRob + kRob;

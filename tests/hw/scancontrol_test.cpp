@@ -4,6 +4,7 @@
 #include <atomic>
 #include <cmath>
 #include <cstdint>
+#include <functional>
 #include <span>
 #include <thread>
 #include <vector>
@@ -467,16 +468,27 @@ TEST_F(ScannerFixture, AFullBufferDropsTheOldestAndCountsThem) {
   EXPECT_EQ(scanner->Stats().lost_profiles, 30u);
 }
 
-TEST(ScanControlSdk, WithoutTheSdkConnectSaysHowToBuildWithIt) {
-  if (ScanControlSdkAvailable()) GTEST_SKIP() << "built with the SDK";
+#if !BINPICK_WITH_SCANCONTROL_SDK
+// A build without the vendor's SDK (CI's): the transport finds nothing and every use says how to
+// build with the SDK. A build with it has no such transport (and no sensor to test against here).
+TEST(ScanControlSdk, WithoutTheSdkEveryUseSaysHowToBuildWithIt) {
+  EXPECT_FALSE(ScanControlSdkAvailable());
   auto transport = MakeScanControlSdkTransport();
-  try {
-    transport->Connect({});
-    FAIL();
-  } catch (const DeviceError& e) {
-    EXPECT_NE(std::string(e.what()).find("-DBINPICK_WITH_SCANCONTROL_SDK=ON"), std::string::npos);
-  }
+  EXPECT_TRUE(transport->Discover().empty());
+  const std::string how = "configure with -DBINPICK_WITH_SCANCONTROL_SDK=ON";
+  const auto says_how = [&](const std::function<void()>& use) {
+    try {
+      use();
+      ADD_FAILURE() << "no error";
+    } catch (const DeviceError& e) {
+      EXPECT_NE(std::string(e.what()).find(how), std::string::npos) << e.what();
+    }
+  };
+  says_how([&] { transport->Connect({}); });
+  says_how([&] { transport->Apply({}); });
+  says_how([&] { transport->Start({}, {}); });
 }
+#endif
 
 }  // namespace
 }  // namespace binpick::hw

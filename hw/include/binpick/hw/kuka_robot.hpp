@@ -35,8 +35,9 @@ struct KukaLinkStats {
   std::uint64_t send_failures = 0;   // an answer that could not be sent whole
 };
 
-/// Answer latency of the cycle thread (from the read that completed a <Rob> to its <Sen> sent),
-/// over the last `capacity` answers.
+/// Answer latency of the cycle thread (from the read that completed a <Rob> to its <Sen> sent):
+/// p50 and p99 over the last `count` answers (a ring of 16,384, about 200 s), max over every answer
+/// of this driver.
 struct LatencySummary {
   std::size_t count = 0;
   std::chrono::nanoseconds p50{}, p99{}, max{};
@@ -78,6 +79,9 @@ class KukaRobot final : public Robot {
   /// The port the server listens on (the configured one, or the one the system chose for 0).
   int Port() const { return port_.load(); }
   bool Connected() const { return connected_.load(); }
+  /// Waits (wall time) until the controller is connected and `answers` <Rob> have been answered;
+  /// false after `timeout`.
+  bool WaitConnected(std::chrono::milliseconds timeout, std::uint64_t answers = 5) const;
   KukaLinkStats LinkStats() const;
   LatencySummary Latency() const;
   /// How long the controller may stay silent before its connection is closed.
@@ -136,6 +140,9 @@ class KukaRobot final : public Robot {
   std::vector<std::int64_t> latencies_ns_;  // a ring, allocated once
   std::size_t latency_next_ = 0;
   std::size_t latency_count_ = 0;
+  std::int64_t latency_max_ns_ = 0;
+  // Counters of rare events on the cycle thread, kept apart so that it never blocks on them.
+  std::atomic<std::uint64_t> connections_{0}, refused_peers_{0}, silences_{0}, overflows_{0};
 
   // The cycle's log lines: a fixed ring the housekeeping thread drains into spdlog.
   static constexpr std::size_t kEvents = 64;

@@ -76,6 +76,7 @@ class Framer {
   /// Bytes buffered that do not yet end a document.
   std::size_t Pending() const { return size_ - consumed_; }
   std::uint64_t Overflows() const { return overflows_; }
+  std::size_t Capacity() const { return buffer_.size(); }
   void Clear();
 
  private:
