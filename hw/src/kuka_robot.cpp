@@ -410,45 +410,30 @@ CommandResult KukaRobot::Execute(const RobotCommand& command, std::chrono::milli
     refused.detail = std::move(why);
     return refused;
   };
-  Target t;
-  t.pose = KukaArray(now.X_BaseTcp);
-  const double lin_mm_s = config_.robot.speeds.lin_speed_mps * 1e3;
   // Every pose the command visits, checked before anything is sent.
-  std::vector<Pose> visits;
-  if (const auto* cam = std::get_if<CameraPoseCommand>(&command)) {
-    visits = {cam->X_BaseTcp};
-    t.pose = KukaArray(cam->X_BaseTcp);
-  } else if (const auto* c = std::get_if<ScanCommand>(&command)) {
-    if (c->length_m == 0 || !(c->speed_mps > 0) || !std::isfinite(c->length_m))
-      return refuse("a scan needs a non-zero length and a positive speed");
-    Pose end = c->X_BaseTcp_start;
-    end.translation().x() += c->length_m;
-    visits = {c->X_BaseTcp_start, end};
+  const CommandPath path = PathOf(command);
+  if (!path.invalid.empty()) return refuse(path.invalid);
+  if (std::holds_alternative<HomeCommand>(command) &&
+      !kinematics_.Limits().Contains(config_.robot.home))
+    return refuse("the home position is outside the joint limits");
+  for (const Pose& X : path.visits) {
+    if (const std::optional<std::string> why = Check(X, now.joints)) return refuse(*why);
+  }
+  // What the program reads: the command's pose (the last it visits, but a scan's start), the
+  // parameter [9] and the speed [10].
+  Target t;
+  t.pose = KukaArray(path.visits.empty() ? now.X_BaseTcp : path.visits.back());
+  const double lin_mm_s = config_.robot.speeds.lin_speed_mps * 1e3;
+  if (const auto* c = std::get_if<ScanCommand>(&command)) {
     t.pose = KukaArray(c->X_BaseTcp_start);
     t.parameter = c->length_m * 1e3;
     t.speed = c->speed_mps * 1e3;
   } else if (const auto* pick = std::get_if<PickCommand>(&command)) {
-    if (!(pick->approach_m >= 0)) return refuse("the approach distance must be zero or positive");
-    Pose above = pick->X_BaseTcp_grasp;
-    above.translation() -= pick->approach_m * pick->X_BaseTcp_grasp.linear().col(2);
-    visits = {above, pick->X_BaseTcp_grasp};
-    t.pose = KukaArray(pick->X_BaseTcp_grasp);
     t.parameter = pick->approach_m * 1e3;
     t.speed = lin_mm_s;
   } else if (const auto* drop = std::get_if<DropCommand>(&command)) {
-    if (!(drop->approach_m >= 0))
-      return refuse("the drop's approach distance must be zero or positive");
-    Pose above = drop->X_BaseTcp;
-    above.translation().z() += drop->approach_m;
-    visits = {above, drop->X_BaseTcp};
-    t.pose = KukaArray(drop->X_BaseTcp);
     t.parameter = drop->approach_m * 1e3;
     t.speed = lin_mm_s;
-  } else if (std::holds_alternative<HomeCommand>(command)) {
-    if (!config_.robot.home.allFinite()) return refuse("the home position is not set");
-  }
-  for (const Pose& X : visits) {
-    if (const std::optional<std::string> why = Check(X, now.joints)) return refuse(*why);
   }
   return Handshake(CodeOf(command), t, timeout);
 }

@@ -42,9 +42,9 @@ class RecordingMachine : public Machine {
     left = 3;
   }
   bool MotionDone() const override { return left == 0; }
-  void Brake() override {
+  void Brake() override {  // the arm stops within two cycles
     ++braked;
-    left = 0;
+    left = std::min(left, 2);
   }
   Value Read(const std::string& name, int index) override {
     if (name == "$SEN_PREA") return Value::Real(sen[index]);

@@ -158,7 +158,7 @@ TEST(SimulatedRobot, RefusesWhatItCannotDoWithoutMoving) {
   const std::vector<Case> cases = {
       {hw::CameraPoseCommand{hw::FromKuka({750, 0, 30, 0, 0, 180})}, "outside the safety envelope"},
       {hw::CameraPoseCommand{hw::FromKuka({1290, 0, 1390, 0, 0, 180})}, "unreachable"},
-      {hw::CameraPoseCommand{nan_pose}, "outside the safety envelope"},
+      {hw::CameraPoseCommand{nan_pose}, "the camera pose is not finite"},
       {hw::ScanCommand{CupDownAt(-150, 0, 250), 0.0, 0.05}, "non-zero length"},
       {hw::ScanCommand{CupDownAt(-150, 0, 250), 0.9, 0.05}, "safety envelope"},
       {hw::CalibrateCommand{}, "no calibration poses"},

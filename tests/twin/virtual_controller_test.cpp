@@ -186,5 +186,35 @@ TEST(VirtualControllerTiming, StopEndsEvenAProgramThatNeverWaits) {
   EXPECT_EQ(controller.Outcome(), "stopped");
 }
 
+// What the controller refuses ends the program with the file and line of the statement.
+std::string RunToEnd(const std::string& text) {
+  VirtualController controller(test::Config(), VirtualControllerOptions{});
+  const krl::ParseResult p = krl::Parse(text, "t.src");
+  EXPECT_TRUE(p.Ok());
+  controller.Start(p.module, {});
+  for (int i = 0; i < 400 && controller.Outcome().empty(); ++i) std::this_thread::sleep_for(5ms);
+  return controller.Outcome();
+}
+
+TEST(VirtualControllerRefusals, AnAxisBeyondItsLimitIsRefusedWithFileAndLine) {
+  const std::string end = RunToEnd(
+      "DEF t( )\n  PTP {A1 0, A2 -90, A3 90, A4 0, A5 90, A6 0}\n"
+      "  PTP {A1 200}\nEND\n");
+  EXPECT_NE(end.find("t.src:3: PTP to "), std::string::npos) << end;
+  EXPECT_NE(end.find("the PTP's goal is outside the joint limits"), std::string::npos) << end;
+}
+
+TEST(VirtualControllerRefusals, ACartesianPtpOutsideTheEnvelopeIsRefused) {
+  // 20 mm above the floor of the base: below the envelope's floor.
+  const std::string end = RunToEnd("DEF t( )\n  PTP {X 700, Y 0, Z 20, A 0, B 0, C 180}\nEND\n");
+  EXPECT_NE(end.find("t.src:2: PTP to "), std::string::npos) << end;
+  EXPECT_NE(end.find("safety envelope"), std::string::npos) << end;
+}
+
+TEST(VirtualControllerRefusals, AnUnknownSystemVariableIsNamedWithFileAndLine) {
+  const std::string end = RunToEnd("DEF t( )\n  $FOO = 1\nEND\n");
+  EXPECT_EQ(end, "t.src:2: the virtual controller cannot write the system variable $FOO");
+}
+
 }  // namespace
 }  // namespace binpick::twin

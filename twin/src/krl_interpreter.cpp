@@ -126,6 +126,17 @@ struct Interpreter::Impl {
       for (const Decl& decl : mod.data) globals[decl.name] = Initial(decl);
   }
 
+  // What the machine refuses (an unreachable target, an unknown system variable), with the file
+  // and line of the statement that asked for it.
+  template <class F>
+  auto AtLine(F&& f) -> decltype(f()) {
+    try {
+      return f();
+    } catch (const KrlError& e) {
+      Fail(e.what());
+    }
+  }
+
   [[noreturn]] void Fail(const std::string& what) const {
     throw KrlError(program.file + ":" + std::to_string(line) + ": " + what);
   }
@@ -280,7 +291,7 @@ struct Interpreter::Impl {
       case Expr::Kind::kMember: {
         if (e->kind == Expr::Kind::kName && e->name == "RSIOK") return Value::Int(0);
         const Place p = Locate(e);
-        if (!p.system.empty()) return m.Read(p.system, p.index);
+        if (!p.system.empty()) return AtLine([&] { return m.Read(p.system, p.index); });
         if (p.field) return Value::Real(*p.field);
         return *p.value;
       }
@@ -383,7 +394,8 @@ struct Interpreter::Impl {
       std::vector<Value> values;
       for (const ExprPtr& a : args) values.push_back(Eval(a));
       Value result;
-      if (!m.Call(name, values, &result)) Fail("no routine or built-in named " + name);
+      if (!AtLine([&] { return m.Call(name, values, &result); }))
+        Fail("no routine or built-in named " + name);
       // Built-ins with :OUT parameters (ST_ETHERNET's handle) write back to variables.
       for (std::size_t i = 0; i < args.size(); ++i) {
         if (args[i]->kind == Expr::Kind::kName && args[i]->name[0] != '$' && Find(args[i]->name) &&
@@ -492,7 +504,7 @@ struct Interpreter::Impl {
         line = s.line;
         const Place p = Locate(s.target);
         if (!p.system.empty())
-          m.Write(p.system, p.index, v);
+          AtLine([&] { m.Write(p.system, p.index, v); });
         else if (p.field)
           *p.field = v.Number();
         else
@@ -567,7 +579,9 @@ struct Interpreter::Impl {
       case Stmt::Kind::kHalt:
         throw HaltSignal{};
       case Stmt::Kind::kBrake:
+        // KRL's BRAKE returns once the arm stands.
         m.Brake();
+        while (!m.MotionDone()) Cycle();
         break;
       case Stmt::Kind::kResume:
         if (!handling) Fail("RESUME outside an interrupt routine");
@@ -577,7 +591,7 @@ struct Interpreter::Impl {
       case Stmt::Kind::kMotion: {
         const Value target = Eval(s.target);
         if (target.type != Value::Type::kStruct) Fail(s.word + " needs a position or axis value");
-        m.StartMotion(s.word, target, s.frame);
+        AtLine([&] { m.StartMotion(s.word, target, s.frame); });
         while (!m.MotionDone()) Cycle();
         break;
       }

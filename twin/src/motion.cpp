@@ -107,6 +107,25 @@ Motion Motion::Ptp(const hw::Joints& from, const hw::Joints& to, const AxisLimit
   return Motion(std::move(path), ProfileFor({from, to}, kUnbounded, kUnbounded, limits));
 }
 
+std::optional<Motion> Motion::CheckedPtp(const hw::Kr5Kinematics& kinematics,
+                                         const hw::Joints& from, const hw::Joints& to,
+                                         const AxisLimits& limits,
+                                         const hw::SafetyEnvelope& envelope, std::string* why) {
+  if (!kinematics.Limits().Contains(to)) {
+    if (why) *why = "the PTP's goal is outside the joint limits";
+    return std::nullopt;
+  }
+  Motion m = Ptp(from, to, limits);
+  for (int k = 0; k <= 50; ++k) {
+    const std::string v = envelope.Violation(kinematics.Forward(m.At(k / 50.0)).translation());
+    if (!v.empty()) {
+      if (why) *why = "the PTP path leaves the safety envelope: " + v;
+      return std::nullopt;
+    }
+  }
+  return m;
+}
+
 std::optional<Motion> Motion::Lin(const hw::Kr5Kinematics& kinematics, const hw::Joints& from,
                                   const hw::Pose& X_BaseTcp, const CartesianLimits& cartesian,
                                   const AxisLimits& axes, const hw::SafetyEnvelope& envelope,

@@ -219,6 +219,7 @@ hw::CommandResult SimulatedRobot::Execute(const hw::RobotCommand& command,
   }
   world_.TakeSuctionEvents();
   const hw::Joints q0 = world_.ArmJoints();
+  const hw::CommandPath path = hw::PathOf(command);
   std::string why;
   auto refuse = [&](std::string detail) {
     run.result.status = hw::CommandStatus::kRefused;
@@ -237,18 +238,8 @@ hw::CommandResult SimulatedRobot::Execute(const hw::RobotCommand& command,
     limits.speed_mps = speed_mps;
     return Motion::Lin(kinematics_, from, to, limits, axis_limits_, config_.safety, &why);
   };
-  // A PTP whose TCP path stays inside the envelope (checked at 50 points along it).
-  auto ptp = [&](const hw::Joints& from, const hw::Joints& to) -> std::optional<Motion> {
-    Motion m = Motion::Ptp(from, to, axis_limits_);
-    for (int k = 0; k <= 50; ++k) {
-      const Eigen::Vector3d p = kinematics_.Forward(m.At(k / 50.0)).translation();
-      const std::string v = config_.safety.Violation(p);
-      if (!v.empty()) {
-        why = "the PTP path leaves the safety envelope: " + v;
-        return std::nullopt;
-      }
-    }
-    return m;
+  auto ptp = [&](const hw::Joints& from, const hw::Joints& to) {
+    return Motion::CheckedPtp(kinematics_, from, to, axis_limits_, config_.safety, &why);
   };
   auto ptp_to_pose = [&](const hw::Joints& from, const hw::Pose& X) -> std::optional<Motion> {
     const std::optional<hw::Joints> q = Plan(X, from, &why);
@@ -256,44 +247,31 @@ hw::CommandResult SimulatedRobot::Execute(const hw::RobotCommand& command,
     return ptp(from, *q);
   };
 
+  if (!path.invalid.empty()) return refuse(path.invalid);
   if (std::holds_alternative<hw::HomeCommand>(command)) {
-    const hw::Joints& home = config_.robot.home;
-    if (!kinematics_.Limits().Contains(home))
-      return refuse("the home position is outside the joint limits");
-    std::optional<Motion> m = ptp(q0, home);
+    std::optional<Motion> m = ptp(q0, config_.robot.home);
     if (!m) return refuse(why);
     acknowledge();
     if (!MoveTo(run, *m)) return run.result;
-  } else if (const auto* camera = std::get_if<hw::CameraPoseCommand>(&command)) {
-    std::optional<Motion> m = ptp_to_pose(q0, camera->X_BaseTcp);
+  } else if (std::holds_alternative<hw::CameraPoseCommand>(command)) {
+    std::optional<Motion> m = ptp_to_pose(q0, path.visits[0]);
     if (!m) return refuse(why);
     run.carrying = world_.Vacuum();  // a pellet on the cup must stay there
     acknowledge();
     if (!MoveTo(run, *m)) return run.result;
     if (!Hold(run, 0.1)) return run.result;  // settle for the image
   } else if (const auto* scan = std::get_if<hw::ScanCommand>(&command)) {
-    const hw::ScanCommand* c = scan;
-    if (!(std::abs(c->length_m) > 0) || !(c->speed_mps > 0) || !std::isfinite(c->length_m) ||
-        !std::isfinite(c->speed_mps)) {
-      return refuse("a scan needs a non-zero length and a positive speed");
-    }
-    std::optional<Motion> to_start = ptp_to_pose(q0, c->X_BaseTcp_start);
+    std::optional<Motion> to_start = ptp_to_pose(q0, path.visits[0]);
     if (!to_start) return refuse(why);
-    hw::Pose X_end = c->X_BaseTcp_start;
-    X_end.translation().x() += c->length_m;
-    std::optional<Motion> sweep = lin(to_start->End(), X_end, c->speed_mps);
+    std::optional<Motion> sweep = lin(to_start->End(), path.visits[1], scan->speed_mps);
     if (!sweep) return refuse("scan sweep: " + why);
     // To the start pose first; the acknowledgement marks the start of the sweep.
     if (!MoveTo(run, *to_start)) return run.result;
     acknowledge();
     if (!MoveTo(run, *sweep)) return run.result;
-  } else if (const auto* pick = std::get_if<hw::PickCommand>(&command)) {
-    const hw::PickCommand* c = pick;
-    if (!(c->approach_m >= 0) || !std::isfinite(c->approach_m))
-      return refuse("the approach distance must be zero or positive");
-    const hw::Pose& X_grasp = c->X_BaseTcp_grasp;
-    hw::Pose X_above = X_grasp;
-    X_above.translation() -= c->approach_m * X_grasp.linear().col(2);
+  } else if (std::holds_alternative<hw::PickCommand>(command)) {
+    const hw::Pose& X_above = path.visits[0];
+    const hw::Pose& X_grasp = path.visits[1];
     std::optional<Motion> to_above = ptp_to_pose(q0, X_above);
     if (!to_above) return refuse("approach: " + why);
     std::optional<Motion> down = lin(to_above->End(), X_grasp, options_.cartesian.speed_mps);
@@ -309,15 +287,11 @@ hw::CommandResult SimulatedRobot::Execute(const hw::RobotCommand& command,
     // The retreat: a pellet that comes off here is the PC's to notice (the state's vacuum
     // switch at done); the program faults only when one is lost on the way to the drop.
     if (!MoveTo(run, *up)) return run.result;
-  } else if (const auto* drop = std::get_if<hw::DropCommand>(&command)) {
-    const hw::DropCommand* c = drop;
-    if (!(c->approach_m >= 0) || !std::isfinite(c->approach_m))
-      return refuse("the drop's approach distance must be zero or positive");
-    hw::Pose X_above = c->X_BaseTcp;
-    X_above.translation().z() += c->approach_m;
+  } else if (std::holds_alternative<hw::DropCommand>(command)) {
+    const hw::Pose& X_above = path.visits[0];
     std::optional<Motion> to_above = ptp_to_pose(q0, X_above);
     if (!to_above) return refuse("drop approach: " + why);
-    std::optional<Motion> down = lin(to_above->End(), c->X_BaseTcp, options_.cartesian.speed_mps);
+    std::optional<Motion> down = lin(to_above->End(), path.visits[1], options_.cartesian.speed_mps);
     if (!down) return refuse("drop descent: " + why);
     std::optional<Motion> up = lin(down->End(), X_above, options_.cartesian.speed_mps);
     if (!up) return refuse("drop retreat: " + why);

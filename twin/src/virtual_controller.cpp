@@ -284,14 +284,31 @@ bool VirtualController::Cycle() {
 void VirtualController::StartMotion(const std::string& kind, const krl::Value& target,
                                     const std::string& frame) {
   Impl& m = *impl_;
+  if (m.motion)  // the interpreter waits for each motion; only a RESUME without BRAKE leaves one
+    throw krl::KrlError(kind +
+                        ": the motion before it still runs (an interrupt that RESUMEs "
+                        "while the arm moves needs a BRAKE first)");
   m.braking = false;
   const hw::Joints q0 = m.q;
-  if (target.Field("A1")) {  // an axis position
-    if (kind != "PTP") throw krl::KrlError(kind + " to an axis position: only PTP takes one");
+  std::string why;
+  const auto ptp = [&](const hw::Joints& goal) {
+    std::optional<Motion> checked =
+        Motion::CheckedPtp(m.kinematics, q0, goal, m.Axes(), m.cfg.safety, &why);
+    if (!checked)
+      throw krl::KrlError(kind + " to " + hw::FormatKuka(hw::ToKuka(m.kinematics.Forward(goal))) +
+                          ": " + why);
+    m.motion = std::move(checked);
+  };
+  if (target.Field("A1") || target.Field("A2") || target.Field("A3") || target.Field("A4") ||
+      target.Field("A5") || target.Field("A6")) {  // an axis position
+    if (!kind.starts_with("PTP"))
+      throw krl::KrlError(kind + " to an axis position: only PTP and PTP_REL take one");
+    const bool relative = kind == "PTP_REL";
     hw::Joints goal = q0;
     for (int i = 0; i < hw::kNumJoints; ++i)
-      if (const double* a = target.Field("A" + std::to_string(i + 1))) goal[i] = hw::DegToRad(*a);
-    m.motion = Motion::Ptp(q0, goal, m.Axes());
+      if (const double* a = target.Field("A" + std::to_string(i + 1)))
+        goal[i] = (relative ? q0[i] : 0.0) + hw::DegToRad(*a);
+    ptp(goal);
     return;
   }
   const hw::KukaPose now = hw::ToKuka(m.kinematics.Forward(q0));
@@ -316,17 +333,15 @@ void VirtualController::StartMotion(const std::string& kind, const krl::Value& t
                          field("A", now.a_deg), field("B", now.b_deg), field("C", now.c_deg)});
   }
   if (kind.starts_with("PTP")) {
-    const hw::IkResult ik = m.kinematics.Inverse(goal, q0);
-    if (!ik.Reachable() || !ik.nearest)
-      throw krl::KrlError(kind + " to " + hw::FormatKuka(hw::ToKuka(goal)) +
-                          ": unreachable: " + ik.reason);
-    m.motion = Motion::Ptp(q0, ik.solutions[*ik.nearest].q, m.Axes());
+    // The target inside the envelope, solved nearest the axes now (what the PC checked too).
+    const std::optional<hw::Joints> q = hw::PlanTarget(m.cfg.safety, m.kinematics, goal, q0, &why);
+    if (!q) throw krl::KrlError(kind + " to " + hw::FormatKuka(hw::ToKuka(goal)) + ": " + why);
+    ptp(*q);
     return;
   }
   CartesianLimits cart;
   cart.speed_mps = m.vel_cp * m.ov_pro / 100.0;
   cart.acceleration_mps2 = m.acc_cp;
-  std::string why;
   std::optional<Motion> lin =
       Motion::Lin(m.kinematics, q0, goal, cart, m.Axes(), m.cfg.safety, &why);
   if (!lin) throw krl::KrlError(kind + " to " + hw::FormatKuka(hw::ToKuka(goal)) + ": " + why);

@@ -5,6 +5,7 @@
 #include <chrono>
 #include <string>
 #include <variant>
+#include <vector>
 
 #include <binpick/hw/device.hpp>
 #include <binpick/hw/kr5.hpp>
@@ -63,6 +64,17 @@ using RobotCommand = std::variant<HomeCommand, CameraPoseCommand, ScanCommand, P
 
 /// The handshake code a command is sent as.
 kuka::Command CodeOf(const RobotCommand& command);
+
+/// The TCP poses a command visits, in order, as PROTOCOL.md defines the commands: the camera
+/// pose; the scan's start and its end (along the base's x by the length); the pick's approach
+/// (back along the tool's z by the approach) and its grasp; the drop's approach (up the base's z)
+/// and its pose. None for home and calibrate (joint targets). `invalid` names a parameter that is
+/// not finite or out of range (the command must be refused); the visits are empty then.
+struct CommandPath {
+  std::vector<Pose> visits;
+  std::string invalid;
+};
+CommandPath PathOf(const RobotCommand& command);
 
 enum class CommandStatus {
   kDone,          // the robot reported the command done

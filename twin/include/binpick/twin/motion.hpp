@@ -71,6 +71,12 @@ class Motion {
  public:
   /// A synchronised PTP: every axis starts and stops together, the slowest sets the pace.
   static Motion Ptp(const hw::Joints& from, const hw::Joints& to, const AxisLimits& limits);
+  /// A PTP as a robot may run it: the goal inside the joint limits and the TCP's path inside the
+  /// envelope (checked at 50 points along it). Empty with `why` set otherwise.
+  static std::optional<Motion> CheckedPtp(const hw::Kr5Kinematics& kinematics,
+                                          const hw::Joints& from, const hw::Joints& to,
+                                          const AxisLimits& limits,
+                                          const hw::SafetyEnvelope& envelope, std::string* why);
 
   /// A LIN from the arm's joints `from` to the TCP pose X_BaseTcp: straight in position, slerp
   /// in orientation, each point solved by inverse kinematics nearest the one before. Empty with
