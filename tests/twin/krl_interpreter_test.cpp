@@ -284,5 +284,20 @@ TEST(KrlInterpreter, RunTimeErrorsNameFileAndLine) {
   }
 }
 
+TEST(KrlInterpreter, AConstCannotBeAssigned) {
+  RecordingMachine m;
+  const ParseResult dat =
+      Parse("DEFDAT t\n  DECL CONST INT LIMIT=3\n  DECL INT n=0\nENDDAT\n", "t.dat");
+  const ParseResult src = Parse("DEF t( )\n  n = LIMIT + 1\n  LIMIT = 4\nEND\n", "t.src");
+  ASSERT_TRUE(dat.Ok() && src.Ok());
+  Interpreter run(src.module, {dat.module}, m);
+  try {
+    run.Run();
+    FAIL() << "a CONST was assigned";
+  } catch (const KrlError& e) {
+    EXPECT_STREQ(e.what(), "t.src:3: LIMIT is a CONST and cannot be assigned");
+  }
+}
+
 }  // namespace
 }  // namespace binpick::twin::krl

@@ -623,6 +623,18 @@ std::mutex& CellWorld::Mutex() const { return impl_->mutex; }
 
 bool TouchesFixedCell(const Collision& c) { return c.other_geom.rfind("pellet_", 0) != 0; }
 
+std::string TakeCollisions(CellWorld& world, std::vector<Collision>& log, std::mutex& log_mutex) {
+  const std::vector<Collision> touched = world.TakeCollisions();
+  if (touched.empty()) return {};
+  std::string fixed;
+  std::lock_guard lock(log_mutex);
+  for (const Collision& c : touched) {
+    log.push_back(c);
+    if (fixed.empty() && TouchesFixedCell(c)) fixed = Describe(c);
+  }
+  return fixed;
+}
+
 std::string Describe(const Collision& c) {
   char text[200];
   std::snprintf(text, sizeof text, "collision at %.3f s: %s touched %s (%.2f mm deep)", c.time_s,

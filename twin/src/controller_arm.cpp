@@ -37,15 +37,8 @@ ArmFeedback ControllerArm::Cycle(const hw::Joints& q, bool suction) {
   state.vacuum = world_.Vacuum();
   NotifyCycle(state);
   feedback.vacuum = state.vacuum;
-  const std::vector<Collision> touched = world_.TakeCollisions();
-  if (!touched.empty()) {
-    std::lock_guard collisions(mutex_);
-    for (const Collision& c : touched) {
-      collisions_.push_back(c);
-      if (feedback.stop.empty() && TouchesFixedCell(c))
-        feedback.stop = "collision detection: " + Describe(c) + "; the arm stopped";
-    }
-  }
+  if (const std::string touched = TakeCollisions(world_, collisions_, mutex_); !touched.empty())
+    feedback.stop = "collision detection: " + touched + "; the arm stopped";
   world_.TakeSuctionEvents();  // the program watches the vacuum switch, not the events
   return feedback;
 }

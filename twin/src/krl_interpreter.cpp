@@ -1,5 +1,7 @@
 #include <algorithm>
 #include <cmath>
+#include <map>
+#include <set>
 
 #include <binpick/hw/pose.hpp>
 #include <binpick/twin/krl_interpreter.hpp>
@@ -99,12 +101,14 @@ struct Interpreter::Impl {
   std::vector<Module> data;
   Machine& m;
   std::map<std::string, Value> globals;
+  std::set<std::string> constants;  // the globals declared CONST: not assignable
   std::map<std::string, const Routine*> routines;
 
   struct Frame {
     const Routine* routine = nullptr;
     std::map<std::string, Value> locals;
     std::map<std::string, Value*> refs;  // :OUT parameters
+    std::set<std::string> constants;     // its locals declared CONST
   };
   std::vector<std::unique_ptr<Frame>> stack;
 
@@ -123,7 +127,10 @@ struct Interpreter::Impl {
       : program(std::move(p)), data(std::move(d)), m(machine) {
     for (const Routine& r : program.routines) routines[r.name] = &r;
     for (const Module& mod : data)
-      for (const Decl& decl : mod.data) globals[decl.name] = Initial(decl);
+      for (const Decl& decl : mod.data) {
+        globals[decl.name] = Initial(decl);
+        if (decl.is_const) constants.insert(decl.name);
+      }
   }
 
   // What the machine refuses (an unreachable target, an unknown system variable), with the file
@@ -171,6 +178,13 @@ struct Interpreter::Impl {
     }
     if (auto g = globals.find(name); g != globals.end()) return &g->second;
     return nullptr;
+  }
+  bool IsConstant(const std::string& name) const {
+    if (!stack.empty()) {
+      const Frame& f = *stack.back();
+      if (f.refs.count(name) || f.locals.count(name)) return f.constants.count(name) > 0;
+    }
+    return constants.count(name) > 0;
   }
   Value* Variable(const std::string& name) {
     Value* v = Find(name);
@@ -432,6 +446,7 @@ struct Interpreter::Impl {
         continue;
       }
       f.locals[d.name] = Initial(d);
+      if (d.is_const) f.constants.insert(d.name);
     }
     Value result;
     try {
@@ -502,6 +517,9 @@ struct Interpreter::Impl {
       case Stmt::Kind::kAssign: {
         const Value v = Eval(s.value);
         line = s.line;
+        const ExprPtr* root = &s.target;  // the variable itself, below its indices and members
+        while ((*root)->kind != Expr::Kind::kName) root = &(*root)->args[0];
+        if (IsConstant((*root)->name)) Fail((*root)->name + " is a CONST and cannot be assigned");
         const Place p = Locate(s.target);
         if (!p.system.empty())
           AtLine([&] { m.Write(p.system, p.index, v); });

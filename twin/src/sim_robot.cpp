@@ -131,20 +131,8 @@ hw::CommandResult SimulatedRobot::Finish(Run& run, hw::CommandStatus status, std
 bool SimulatedRobot::Cycle(Run& run, const hw::Joints& q) {
   world_.MoveArm(q, options_.cycle_s);
   Publish(run.status);
-  bool fault = false;
-  std::string detail;
-  for (const Collision& c : world_.TakeCollisions()) {
-    {
-      std::lock_guard lock(mutex_);
-      collisions_.push_back(c);
-    }
-    if (TouchesFixedCell(c) && !fault) {
-      fault = true;
-      detail = Describe(c);
-    }
-  }
-  if (fault) {
-    Finish(run, hw::CommandStatus::kFault, detail + "; the arm stopped");
+  if (const std::string touched = TakeCollisions(world_, collisions_, mutex_); !touched.empty()) {
+    Finish(run, hw::CommandStatus::kFault, touched + "; the arm stopped");
     return false;
   }
   if (run.carrying && !world_.Vacuum()) {

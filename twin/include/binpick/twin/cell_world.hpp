@@ -86,13 +86,13 @@ struct Collision {
   double penetration_m = 0;  // deepest at that moment
 };
 
-/// What the suction did on its own (the seal formed or broke).
 /// Whether the arm or tool touched the fixed cell (boat, table, tube, collector, floor): KUKA's
 /// collision detection stops the arm then. Brushing a pellet is not one.
 bool TouchesFixedCell(const Collision& c);
 /// "collision at 12.345 s: tool_cup touched boat_wall_0 (0.12 mm deep)".
 std::string Describe(const Collision& c);
 
+/// What the suction did on its own (the seal formed or broke).
 struct SuctionEvent {
   double time_s = 0.0;
   int pellet = -1;
@@ -265,6 +265,10 @@ class CellWorld {
   struct Impl;
   std::unique_ptr<Impl> impl_;
 };
+
+/// What the robot's controller does with the world's new collisions each cycle: appends them all
+/// to `log` (under `log_mutex`) and returns the first touch of the fixed cell, described, or "".
+std::string TakeCollisions(CellWorld& world, std::vector<Collision>& log, std::mutex& log_mutex);
 
 /// The MJCF text of the cell with the pellets at the given poses; the arm from arm_mjcf (which
 /// must use degrees and the xyz Euler sequence, and have a body kr5_base and a site flange).
