@@ -175,6 +175,25 @@ nlohmann::json ClearPictures::List() const {
   return pictures;
 }
 
+std::function<void(const ClearReport&, CellState)> ProgressLines(
+    std::ostream& err, std::function<std::string(const ClearReport&, CellState)> line) {
+  return [&err, line = std::move(line), removed = -1, scans = -1](const ClearReport& r,
+                                                                  CellState state) mutable {
+    if (r.pellets_removed == removed && r.scans == scans) return;
+    removed = r.pellets_removed;
+    scans = r.scans;
+    err << line(r, state) << "\n" << std::flush;
+  };
+}
+
+std::string ProgressCounts(const ClearReport& r) {
+  char text[160];
+  std::snprintf(text, sizeof text, "placed %d | picks %d/%d attempts | failures %d | scans %d",
+                r.pellets_removed, r.picks, r.attempts, r.seal_failures + r.lost_in_transit,
+                r.scans);
+  return text;
+}
+
 nlohmann::json KukaLinkJson(const hw::KukaRobot& robot) {
   const hw::KukaLinkStats s = robot.LinkStats();
   const hw::LatencySummary l = robot.Latency();

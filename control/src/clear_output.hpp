@@ -3,6 +3,8 @@
 #pragma once
 
 #include <filesystem>
+#include <functional>
+#include <ostream>
 #include <string>
 
 #include <nlohmann/json.hpp>
@@ -50,6 +52,13 @@ class ClearPictures {
   perception::Cloud last_cloud_;
   perception::DetectResult last_detections_;
 };
+
+/// A progress callback that writes the line `line` makes whenever a pellet was placed or a scan
+/// taken (not after every state).
+std::function<void(const ClearReport&, CellState)> ProgressLines(
+    std::ostream& err, std::function<std::string(const ClearReport&, CellState)> line);
+/// What every progress line counts: "placed 3 | picks 3/4 attempts | failures 1 | scans 2".
+std::string ProgressCounts(const ClearReport& r);
 
 /// The KUKA link's counters and answer latency (µs) as report.json carries them.
 nlohmann::json KukaLinkJson(const hw::KukaRobot& robot);

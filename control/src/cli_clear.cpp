@@ -84,12 +84,7 @@ int Clear(CliContext& ctx, const ClearArgs& a) {
   }
 
   ClearObserver observer = pictures.Observer();
-  int shown_removed = -1;
-  int shown_scans = -1;
-  observer.progress = [&](const ClearReport& r, CellState) {
-    if (r.pellets_removed == shown_removed && r.scans == shown_scans) return;
-    shown_removed = r.pellets_removed;
-    shown_scans = r.scans;
+  observer.progress = ProgressLines(ctx.err, [&](const ClearReport& r, CellState) {
     int left = 0;
     double sim = 0.0;
     {
@@ -103,14 +98,12 @@ int Clear(CliContext& ctx, const ClearArgs& a) {
     const double eta = r.pellets_removed > 0 ? left * sim / r.pellets_removed : 0.0;
     const double wall =
         std::chrono::duration<double>(std::chrono::steady_clock::now() - wall0).count();
-    char line[240];
-    std::snprintf(line, sizeof line,
-                  "pellets left %d | placed %d | picks %d/%d attempts | failures %d | scans %d | "
-                  "%.0f pellets/h | %.0f s simulated, %.0f s wall | about %.0f s simulated left\n",
-                  left, r.pellets_removed, r.picks, r.attempts, r.seal_failures + r.lost_in_transit,
-                  r.scans, rate, sim, wall, eta);
-    ctx.err << line << std::flush;
-  };
+    char tail[160];
+    std::snprintf(tail, sizeof tail,
+                  " | %.0f pellets/h | %.0f s simulated, %.0f s wall | about %.0f s simulated left",
+                  rate, sim, wall, eta);
+    return "pellets left " + std::to_string(left) + " | " + ProgressCounts(r) + tail;
+  });
   CellController controller(cfg, {cell->Robot(), cell->Camera(), cell->Scanner()}, ClearOptions{},
                             observer);
   ClearReport r = controller.Run();
@@ -211,8 +204,6 @@ int Clear(CliContext& ctx, const ClearArgs& a) {
                 r.pellets_removed > 0 ? r.total_s / r.pellets_removed : 0.0, wall_s);
   ctx.out << line;
   if (!r.cleared) ctx.err << "stopped: " << r.stop_reason << "\n";
-  if (cell->Kuka() && controller_outcome != "stopped")
-    ctx.err << "the KUKA twin's program had ended: " << controller_outcome << "\n";
   ctx.out << "report: " << (out / "report.json").string() << "\n";
   return success ? 0 : 1;
 }
@@ -240,7 +231,7 @@ void AddClearCommand(CLI::App& app, CliContext& ctx) {
       ->capture_default_str();
   clear->add_flag("--real-time", a->real_time,
                   "the KUKA twin in real time: each answer within RSI's 12 ms of wall time "
-                  "(default: lock-step, deterministic)");
+                  "(default: lock-step: the same motion every run)");
   clear
       ->add_option("--tube-offset-mm", a->tube_offset_mm,
                    "the twin's tube off its nominal position by X Y mm (default: seeded, within "

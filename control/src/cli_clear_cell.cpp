@@ -96,7 +96,7 @@ int ClearCell(CliContext& ctx, const hw::CellConfig& cfg, const std::string& rep
   std::unique_ptr<hw::ScanControlScanner> scanner = MakeScanner(cfg);
   // Each device up, or the one that is not named with its reason; the robot last, so that the
   // controller's link is not held open while a sensor fails.
-  for (hw::Device* d : std::initializer_list<hw::Device*>{scanner.get(), camera.get(), &robot}) {
+  for (hw::Device* d : std::initializer_list<hw::Device*>{camera.get(), scanner.get(), &robot}) {
     try {
       d->Configure();
       d->Activate();
@@ -119,23 +119,14 @@ int ClearCell(CliContext& ctx, const hw::CellConfig& cfg, const std::string& rep
 
   const auto wall0 = std::chrono::steady_clock::now();
   ClearObserver observer = pictures.Observer();
-  int shown_removed = -1;
-  int shown_scans = -1;
-  observer.progress = [&](const ClearReport& r, CellState state) {
-    if (r.pellets_removed == shown_removed && r.scans == shown_scans) return;
-    shown_removed = r.pellets_removed;
-    shown_scans = r.scans;
+  observer.progress = ProgressLines(ctx.err, [&](const ClearReport& r, CellState state) {
     const double wall =
         std::chrono::duration<double>(std::chrono::steady_clock::now() - wall0).count();
-    char line[240];
-    std::snprintf(line, sizeof line,
-                  "placed %d | picks %d/%d attempts | failures %d | scans %d | %.0f pellets/h | "
-                  "%.0f s | %s\n",
-                  r.pellets_removed, r.picks, r.attempts, r.seal_failures + r.lost_in_transit,
-                  r.scans, wall > 0 ? r.pellets_removed / wall * 3600 : 0.0, wall,
-                  std::string(ToString(state)).c_str());
-    ctx.err << line << std::flush;
-  };
+    char tail[120];
+    std::snprintf(tail, sizeof tail, " | %.0f pellets/h | %.0f s | ",
+                  wall > 0 ? r.pellets_removed / wall * 3600 : 0.0, wall);
+    return ProgressCounts(r) + tail + std::string(ToString(state));
+  });
   CellController controller(cfg, {robot, *camera, *scanner}, ClearOptions{}, observer);
   ClearReport r;
   {

@@ -548,25 +548,20 @@ void CrossCheck(const CellConfig& cfg, Problems& p) {
            "basler needs camera.basler.address or camera.basler.serial to find the camera");
   }
 
-  const auto& models = KnownScannerModels();
-  const auto model = std::find_if(models.begin(), models.end(), [&](const ScannerModelInfo& m) {
-    return m.name == cfg.scanner.model;
-  });
+  const ScannerModelInfo* model = FindScannerModel(cfg.scanner.model);
   bool rate_ok = good({"scanner.profile_rate_hz"});
-  if (good({"scanner.model"}) && model == models.end()) {
+  if (good({"scanner.model"}) && !model) {
     std::string names;
-    for (const auto& m : models) names += (names.empty() ? "" : ", ") + m.name;
+    for (const auto& m : KnownScannerModels()) names += (names.empty() ? "" : ", ") + m.name;
     report({"scanner.model"}, "unknown model '" + cfg.scanner.model + "' (known: " + names + ")");
-  } else if (rate_ok && model != models.end() &&
-             cfg.scanner.profile_rate_hz > model->max_profile_rate_hz) {
+  } else if (rate_ok && model && cfg.scanner.profile_rate_hz > model->max_profile_rate_hz) {
     report({"scanner.profile_rate_hz", "scanner.model"},
            Number(cfg.scanner.profile_rate_hz) + " Hz is above the " + model->name +
                "'s maximum of " + Number(model->max_profile_rate_hz) + " Hz");
     rate_ok = false;  // the exposure check below would only repeat this mistake
   }
   const int points = cfg.scanner.points_per_profile;
-  if (good({"scanner.points_per_profile"}) && points != 160 && points != 320 && points != 640 &&
-      points != 1280) {
+  if (good({"scanner.points_per_profile"}) && !IsScannerResolution(points)) {
     report({"scanner.points_per_profile"},
            "must be 160, 320, 640 or 1280, got " + std::to_string(points));
   }
@@ -741,11 +736,24 @@ CellConfig Parse(const std::string& text, const std::string& name) {
 const std::vector<ScannerModelInfo>& KnownScannerModels() {
   // Scale and offset from REFERENCE.md; the 2900's maximum rate is about 200 Hz (uncertain,
   // model dependent), the 2950/2960 reach 2000 Hz.
+  // 2900-50: z about 70-120 mm, the line about 42-58 mm long (REFERENCE.md, the widths
+  // uncertain). 2900-100: not in REFERENCE.md; scaled from the 2900-50 about its z0 of 250 mm by
+  // the ratio of the calibration scales, 2.5 (uncertain: check against the sensor's datasheet).
   static const std::vector<ScannerModelInfo> models = {
-      {"scanCONTROL2900-50", 0.002e-3, 95e-3, 200.0},
-      {"scanCONTROL2900-100", 0.005e-3, 250e-3, 200.0},
+      {"scanCONTROL2900-50", 0.002e-3, 95e-3, 200.0, 0.070, 0.120, 0.042, 0.058},
+      {"scanCONTROL2900-100", 0.005e-3, 250e-3, 200.0, 0.1875, 0.3125, 0.105, 0.145},
   };
   return models;
+}
+
+const ScannerModelInfo* FindScannerModel(const std::string& name) {
+  for (const ScannerModelInfo& m : KnownScannerModels())
+    if (m.name == name) return &m;
+  return nullptr;
+}
+
+bool IsScannerResolution(int points) {
+  return points == 160 || points == 320 || points == 640 || points == 1280;
 }
 
 bool SafetyEnvelope::Contains(const Eigen::Vector3d& p) const { return Violation(p).empty(); }

@@ -53,7 +53,6 @@ struct GigECamera::Impl {
   ArvStream* stream = nullptr;
   gulong lost_handler = 0;
   std::atomic<bool> control_lost{false};
-  bool acquiring = false;
   CameraInfo info;
   GigECameraStats stats;
   // The stream counters of streams already released (a reopen starts a new stream).
@@ -262,11 +261,9 @@ struct GigECamera::Impl {
     GError* error = nullptr;
     arv_camera_start_acquisition(camera, &error);
     Check(error, "starting acquisition");
-    acquiring = true;
   }
 
   void Stop() {
-    acquiring = false;
     if (!camera) return;
     GError* error = nullptr;
     arv_camera_stop_acquisition(camera, &error);

@@ -21,8 +21,6 @@ std::uint32_t Be32(const std::uint8_t* p) {
          (static_cast<std::uint32_t>(p[2]) << 8) | p[3];
 }
 
-bool SupportedPointCount(int n) { return n == 160 || n == 320 || n == 640 || n == 1280; }
-
 std::string Hex(std::uint32_t v) {
   char text[16];
   std::snprintf(text, sizeof text, "0x%08x", v);
@@ -47,7 +45,7 @@ std::optional<double> DecodeCycleTime(std::uint32_t word) {
 
 DecodedProfile DecodeScanControlProfile(std::span<const std::uint8_t> raw, int points_per_profile,
                                         const ScannerModelInfo& model, int reflection) {
-  if (!SupportedPointCount(points_per_profile)) {
+  if (!IsScannerResolution(points_per_profile)) {
     throw DeviceError("scanCONTROL profile: " + std::to_string(points_per_profile) +
                       " points per profile is not a sensor resolution (160, 320, 640 or 1280)");
   }
@@ -117,15 +115,6 @@ Timestamp SensorClockMapper::Map(double sensor_s, Timestamp arrival) {
   return FromSeconds(unwrapped + offset_s_);
 }
 
-ScanControlGeometry GeometryOf(const ScannerModelInfo& model) {
-  // 2900-50: z about 70-120 mm, line about 42-58 mm long (REFERENCE.md, the widths uncertain).
-  // 2900-100: not in REFERENCE.md; scaled from the 2900-50 by the ratio of the calibration
-  // scales around its z0 of 250 mm (uncertain: check against the sensor's datasheet).
-  if (model.name == "scanCONTROL2900-50") return {0.070, 0.120, 0.042, 0.058};
-  if (model.name == "scanCONTROL2900-100") return {0.1875, 0.3125, 0.105, 0.145};
-  throw DeviceError("scanCONTROL: no measuring range known for model '" + model.name + "'");
-}
-
 // ---- ScanControlScanner ------------------------------------------------------------------------
 
 ScanControlScanner::ScanControlScanner(std::string name, ScannerConfig config,
@@ -144,14 +133,12 @@ ScanControlScanner::ScanControlScanner(std::string name, ScannerConfig config,
 ScanControlScanner::~ScanControlScanner() { ShutdownNoThrow(); }
 
 void ScanControlScanner::OnConfigure() {
-  const auto& models = KnownScannerModels();
-  const auto it = std::find_if(models.begin(), models.end(),
-                               [&](const ScannerModelInfo& m) { return m.name == config_.model; });
-  if (it == models.end()) {
+  const ScannerModelInfo* model = FindScannerModel(config_.model);
+  if (!model) {
     throw DeviceError(Name() + ": scanner.model '" + config_.model + "' is not a model binpick " +
                       "can decode");
   }
-  model_ = *it;
+  model_ = *model;
   {
     // A new connection starts clean: whatever was lost or buffered belonged to the last one.
     std::lock_guard lock(mutex_);
@@ -161,7 +148,7 @@ void ScanControlScanner::OnConfigure() {
     stats_ = {};
     rejected_ = 0;
   }
-  if (!SupportedPointCount(config_.points_per_profile)) {
+  if (!IsScannerResolution(config_.points_per_profile)) {
     throw DeviceError(Name() + ": scanner.points_per_profile " +
                       std::to_string(config_.points_per_profile) +
                       " is not a sensor resolution (160, 320, 640 or 1280)");
@@ -331,16 +318,15 @@ ScannerInfo ScanControlScanner::Info() const {
   if (State() == LifecycleState::kUnconfigured) {
     throw LifecycleError(Name() + ": Info needs the scanner configured");
   }
-  const ScanControlGeometry g = GeometryOf(model_);
   ScannerInfo info;
   info.model = identity_.model;
   info.serial = identity_.serial;
   info.points_per_profile = config_.points_per_profile;
   info.profile_rate_hz = config_.profile_rate_hz;
-  info.range_min_m = g.range_min_m;
-  info.range_max_m = g.range_max_m;
-  info.line_width_near_m = g.line_width_near_m;
-  info.line_width_far_m = g.line_width_far_m;
+  info.range_min_m = model_.range_near_m;
+  info.range_max_m = model_.range_far_m;
+  info.line_width_near_m = model_.line_near_m;
+  info.line_width_far_m = model_.line_far_m;
   return info;
 }
 

@@ -81,7 +81,6 @@ class SdkTransport final : public ScanControlTransport {
     char name[128] = {};
     char vendor[128] = {};
     Check(llt_->GetDeviceName(name, sizeof name, vendor, sizeof vendor), "GetDeviceName");
-    Check(llt_->GetLLTType(&type_), "GetLLTType");
     Check(llt_->RegisterControlLostCallback(
               reinterpret_cast<gpointer>(&SdkTransport::OnControlLost), this),
           "RegisterControlLostCallback");
@@ -161,7 +160,6 @@ class SdkTransport final : public ScanControlTransport {
   }
 
   CInterfaceLLT* llt_;
-  TScannerType type_{};
   bool connected_ = false;
   bool streaming_ = false;
   std::mutex mutex_;

@@ -150,19 +150,16 @@ IntrinsicsResult CalibrateIntrinsics(const std::vector<CornerView>& views,
     result.rms_px = cv::calibrateCamera(object_points, image_points, cv::Size(width_px, height_px),
                                         K, dist, rvecs, tvecs, std_intrinsics, std_extrinsics,
                                         per_view, options.fit_k3 ? 0 : cv::CALIB_FIX_K3);
-    // Each view's residuals with this model.
+    // Each view's residuals with this model: its rms as OpenCV computed it, its worst corner.
     std::vector<double> rms;
     for (std::size_t k = 0; k < used.size(); ++k) {
       std::vector<cv::Point2f> projected;
       cv::projectPoints(object, rvecs[k], tvecs[k], K, dist, projected);
-      double sum = 0.0, worst = 0.0;
-      for (std::size_t j = 0; j < projected.size(); ++j) {
-        const double e = cv::norm(projected[j] - image_points[k][j]);
-        sum += e * e;
-        worst = std::max(worst, e);
-      }
+      double worst = 0.0;
+      for (std::size_t j = 0; j < projected.size(); ++j)
+        worst = std::max(worst, static_cast<double>(cv::norm(projected[j] - image_points[k][j])));
       ViewResidual& r = result.views[static_cast<std::size_t>(used[k])];
-      r.rms_px = std::sqrt(sum / static_cast<double>(projected.size()));
+      r.rms_px = per_view.at<double>(static_cast<int>(k));
       r.max_px = worst;
       rms.push_back(r.rms_px);
     }
@@ -201,7 +198,7 @@ IntrinsicsResult CalibrateIntrinsics(const std::vector<CornerView>& views,
     throw CalibrationError(Format(
         "camera calibration: the board's orientation differs by at most %.1f deg between the "
         "views: the focal length cannot be told from the distance. Tilt the board (or the "
-        "camera) by at least %.0f deg between views, in more than one direction",
+        "camera) so that the views' orientations differ by at least %.0f deg",
         spread_deg, options.min_tilt_spread_deg));
 
   hw::CameraIntrinsics& k = result.intrinsics;

@@ -49,11 +49,12 @@ void BM_KukaAnswerLatency(benchmark::State& state) {
     robot.Configure();
     robot.Activate();
     std::atomic<bool> stop{false};
-    std::atomic<int> detections{0};
+    std::atomic<int> runs{0};
     std::thread load([&] {
-      while (loaded && !stop)
-        detections +=
-            static_cast<int>(perception::Detect(cloud, cfg.boat, cfg.pellet).detections.size() + 1);
+      while (loaded && !stop) {
+        benchmark::DoNotOptimize(perception::Detect(cloud, cfg.boat, cfg.pellet));
+        ++runs;
+      }
     });
     hw::test::FakeController controller;
     controller.Start(robot.Port());
@@ -68,9 +69,12 @@ void BM_KukaAnswerLatency(benchmark::State& state) {
     state.counters["p99_us"] = std::chrono::duration<double, std::micro>(l.p99).count();
     state.counters["max_us"] = std::chrono::duration<double, std::micro>(l.max).count();
     state.counters["answered"] = static_cast<double>(s.answered);
-    state.counters["late_or_lost"] =
+    // Documents the driver did not answer, and answers the controller got with another IPOC
+    // than its newest <Rob> (too late for their cycle).
+    state.counters["unanswered"] =
         static_cast<double>(s.malformed + s.skipped + s.silences + s.send_failures);
-    state.counters["perception_runs"] = detections.load();
+    state.counters["late_at_controller"] = controller.ipoc_mismatches.load();
+    state.counters["perception_runs"] = runs.load();
     robot.Deactivate();
     robot.Cleanup();
   }

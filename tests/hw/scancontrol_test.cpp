@@ -68,9 +68,9 @@ std::vector<std::uint8_t> BuildProfile(const std::vector<RawPoint>& points, std:
 }
 
 const ScannerModelInfo& Model(const std::string& name) {
-  for (const ScannerModelInfo& m : KnownScannerModels())
-    if (m.name == name) return m;
-  throw std::runtime_error("no model " + name);
+  const ScannerModelInfo* m = FindScannerModel(name);
+  if (!m) throw std::runtime_error("no model " + name);
+  return *m;
 }
 
 TEST(ScanControlDecode, CalibratedXZAndIntensityOfTheScanControl2900_50) {

@@ -23,7 +23,8 @@ class RecordingMachine : public Machine {
   std::map<int, bool> in, out;
   std::map<std::string, double> scalars;
   std::vector<std::pair<std::string, Value>> motions;
-  std::vector<int> statuses;  // every change of $SEN_PREA[8]
+  std::vector<double> motion_vel_cp;  // $VEL.CP (m/s) as each motion started
+  std::vector<int> statuses;          // every change of $SEN_PREA[8]
   std::function<void(RecordingMachine&)> pc;
   int cycles = 0, limit = 20000, braked = 0, left = 0;
   double time_s = 0;
@@ -39,6 +40,7 @@ class RecordingMachine : public Machine {
   double TimeS() const override { return time_s; }
   void StartMotion(const std::string& kind, const Value& target, const std::string&) override {
     motions.emplace_back(kind, target);
+    motion_vel_cp.push_back(scalars["$VEL.CP[0]"]);
     left = 3;
   }
   bool MotionDone() const override { return left == 0; }
@@ -177,9 +179,13 @@ TEST(KrlInterpreter, TheProgramRunsTheHandshakeForACameraPoseAPickAndALostDrop) 
   EXPECT_NEAR(FieldOf(m.motions[4].second, "Z"), 220, 1e-9);  // the drop's approach, +50 base z
   EXPECT_EQ(m.braked, 1);
   EXPECT_FALSE(m.out[1]);  // suction off after the loss
-  // Speeds from the .dat, and the PC's [10] during the pick.
+  // Speeds from the .dat, and the PC's [10] (100 mm/s) for the pick's and the drop's lines.
   EXPECT_DOUBLE_EQ(m.scalars["$VEL_AXIS[1]"], 50);
-  EXPECT_DOUBLE_EQ(m.scalars["$VEL.CP[0]"], 0.25);
+  ASSERT_EQ(m.motion_vel_cp.size(), m.motions.size());
+  EXPECT_DOUBLE_EQ(m.motion_vel_cp[0], 0.25);       // the camera pose's PTP: the .dat's LIN_MPS
+  EXPECT_DOUBLE_EQ(m.motion_vel_cp[2], 0.1);        // the pick's descent
+  EXPECT_DOUBLE_EQ(m.motion_vel_cp[3], 0.1);        // and its retreat
+  EXPECT_DOUBLE_EQ(m.scalars["$VEL.CP[0]"], 0.25);  // back to LIN_MPS after the commands
 }
 
 TEST(KrlInterpreter, AnUnknownCommandIsAFaultHeldUntilAcknowledged) {

@@ -24,14 +24,13 @@ float Quantise(double value, double offset, double k) {
 
 LaserOptions LaserOptions::ForModel(const std::string& model) {
   LaserOptions o;
-  if (model == "scanCONTROL2900-100") {
-    // Twice the 2900-50's range and line about the 2900-100's mid-range of 250 mm (uncertain).
-    o.range_near_m = 0.200;
-    o.range_far_m = 0.300;
-    o.width_near_m = 0.084;
-    o.width_far_m = 0.116;
-    o.depth_noise_m = 10e-6;
+  if (const hw::ScannerModelInfo* m = hw::FindScannerModel(model)) {
+    o.range_near_m = m->range_near_m;
+    o.range_far_m = m->range_far_m;
+    o.width_near_m = m->line_near_m;
+    o.width_far_m = m->line_far_m;
   }
+  if (model == "scanCONTROL2900-100") o.depth_noise_m = 10e-6;  // its coarser grid (uncertain)
   return o;
 }
 
@@ -138,9 +137,7 @@ std::vector<hw::ProfilePoint> LaserProfiler::Measure(const hw::Pose& X_BaseScann
 
 namespace {
 hw::ScannerModelInfo ModelInfo(const std::string& name) {
-  for (const hw::ScannerModelInfo& m : hw::KnownScannerModels()) {
-    if (m.name == name) return m;
-  }
+  if (const hw::ScannerModelInfo* m = hw::FindScannerModel(name)) return *m;
   throw ConfigError("scanner.model: unknown model '" + name + "'");
 }
 }  // namespace
@@ -168,7 +165,7 @@ SimulatedScanner::~SimulatedScanner() {
 
 void SimulatedScanner::OnConfigure() {
   const int n = config_.scanner.points_per_profile;
-  if (n != 160 && n != 320 && n != 640 && n != 1280) {
+  if (!hw::IsScannerResolution(n)) {
     throw ConfigError("scanner.points_per_profile: " + std::to_string(n) +
                       " is not one of 160, 320, 640, 1280");
   }

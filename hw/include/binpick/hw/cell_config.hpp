@@ -90,10 +90,20 @@ struct ScannerModelInfo {
   double scale_m = 0.0;            // k: metres per raw unit
   double z_offset_m = 0.0;         // z0
   double max_profile_rate_hz = 0;  // Hz
+  // The nominal measuring range along z and the laser line's length at its ends, m
+  // (REFERENCE.md; uncertain values are marked in KnownScannerModels()).
+  double range_near_m = 0.0;
+  double range_far_m = 0.0;
+  double line_near_m = 0.0;
+  double line_far_m = 0.0;
 };
 
 /// The models binpick can decode; the names accepted in `scanner.model`.
 const std::vector<ScannerModelInfo>& KnownScannerModels();
+/// The known model of that name, or null.
+const ScannerModelInfo* FindScannerModel(const std::string& name);
+/// Whether a scanCONTROL has that many points per profile (160, 320, 640 or 1280).
+bool IsScannerResolution(int points);
 
 struct ScanControlConfig {
   std::string address;  // IPv4 address of the sensor; empty: the first one found

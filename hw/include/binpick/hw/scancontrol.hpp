@@ -145,16 +145,6 @@ class ScanControlTransport {
 std::unique_ptr<ScanControlTransport> MakeScanControlSdkTransport();
 bool ScanControlSdkAvailable();
 
-/// The nominal measuring range and line widths of the known models (REFERENCE.md; uncertain
-/// values are marked there and in the source).
-struct ScanControlGeometry {
-  double range_min_m = 0.0;
-  double range_max_m = 0.0;
-  double line_width_near_m = 0.0;
-  double line_width_far_m = 0.0;
-};
-ScanControlGeometry GeometryOf(const ScannerModelInfo& model);
-
 /// hw::ProfileScanner over a ScanControlTransport.
 ///
 /// Configure connects and checks that the sensor is the configured model (its calibration

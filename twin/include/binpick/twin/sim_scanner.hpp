@@ -63,8 +63,7 @@ struct LaserOptions {
   std::uint64_t seed = 1;
   std::size_t buffer_profiles = 4096;  // the acquisition buffer; more are lost (Stats())
 
-  /// The defaults for a known scanner model: the 2900-50's nominal range and line (REFERENCE.md)
-  /// and, for the 2900-100, the same geometry scaled about its mid-range (uncertain).
+  /// The defaults for a known scanner model: its nominal range and line (hw::ScannerModelInfo).
   static LaserOptions ForModel(const std::string& model);
 };
 
