@@ -83,7 +83,9 @@ TEST(CameraCalibration, IntrinsicsFromSixteenNoisyViewsAreWithinTheTolerances) {
   EXPECT_LT(r.rms_px, 0.2);  // the noise is 0.1 px per coordinate
   EXPECT_EQ(r.kept, 16);
   for (const ViewResidual& v : r.views) EXPECT_FALSE(v.rejected) << v.view;
-  EXPECT_GT(r.fx_sd_px, 0.0);
+  // OpenCV's uncertainty is honest: the errors are within four standard deviations.
+  EXPECT_LT(std::abs(r.intrinsics.fx_px - truth.fx_px), 4 * r.fx_sd_px);
+  EXPECT_LT(std::abs(r.intrinsics.cx_px - truth.cx_px), 4 * r.cx_sd_px);
 }
 
 TEST(CameraCalibration, AViewWithWrongCornersIsRejectedAndTheRestStillCalibrates) {
@@ -132,7 +134,7 @@ TEST(CameraCalibration, ViewsAllFromOneDirectionAreDegenerate) {
   }
 }
 
-TEST(CameraCalibration, ASquareBoardIsRefused) {
+TEST(CameraCalibration, ASquareBoardOrASquareOfNoSizeIsRefused) {
   EXPECT_THROW((Checkerboard{7, 7, 0.02}.Check()), CalibrationError);
   EXPECT_THROW((Checkerboard{9, 6, 0.0}.Check()), CalibrationError);
 }
