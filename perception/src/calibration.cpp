@@ -227,4 +227,87 @@ IntrinsicsResult CalibrateIntrinsics(const std::vector<CornerView>& views,
   return result;
 }
 
+HandEyeResult CalibrateHandEye(const std::vector<hw::Pose>& X_BaseFlange,
+                               const std::vector<hw::Pose>& X_CameraBoard,
+                               const HandEyeOptions& options) {
+  if (X_BaseFlange.size() != X_CameraBoard.size())
+    throw CalibrationError("hand-eye calibration: " + std::to_string(X_BaseFlange.size()) +
+                           " robot poses but " + std::to_string(X_CameraBoard.size()) +
+                           " board poses");
+  const int n = static_cast<int>(X_BaseFlange.size());
+  if (n < options.min_views)
+    throw CalibrationError("hand-eye calibration: " + std::to_string(n) + " views; " +
+                           std::to_string(options.min_views) +
+                           " are needed, with the flange turned about different axes");
+  // The rotation axes of the flange's motions between views (all pairs): they must span two
+  // directions.
+  std::vector<Eigen::Vector3d> axes;
+  for (int a = 0; a < n; ++a) {
+    for (int b = a + 1; b < n; ++b) {
+      const Eigen::AngleAxisd turn(X_BaseFlange[static_cast<std::size_t>(a)].linear().transpose() *
+                                   X_BaseFlange[static_cast<std::size_t>(b)].linear());
+      if (turn.angle() * 180.0 / M_PI >= options.min_rotation_deg) axes.push_back(turn.axis());
+    }
+  }
+  double spread_deg = 0.0;
+  for (std::size_t a = 0; a < axes.size(); ++a)
+    for (std::size_t b = a + 1; b < axes.size(); ++b)
+      spread_deg = std::max(
+          spread_deg, std::acos(std::min(1.0, std::abs(axes[a].dot(axes[b])))) * 180.0 / M_PI);
+  if (spread_deg < options.min_axis_spread_deg)
+    throw CalibrationError(Format(
+        "hand-eye calibration: the flange's rotations between the views are all about one axis "
+        "(their axes at most %.1f deg apart): the camera's offset along it is undetermined. Turn "
+        "the flange about at least two axes %.0f deg or more apart",
+        spread_deg, options.min_axis_spread_deg));
+
+  std::vector<cv::Mat> R_gripper, t_gripper, R_target, t_target;
+  const auto to_cv = [](const hw::Pose& X, std::vector<cv::Mat>& R, std::vector<cv::Mat>& t) {
+    cv::Mat r(3, 3, CV_64F), v(3, 1, CV_64F);
+    for (int i = 0; i < 3; ++i) {
+      for (int j = 0; j < 3; ++j) r.at<double>(i, j) = X.linear()(i, j);
+      v.at<double>(i) = X.translation()[i];
+    }
+    R.push_back(r);
+    t.push_back(v);
+  };
+  for (int i = 0; i < n; ++i) {
+    to_cv(X_BaseFlange[static_cast<std::size_t>(i)], R_gripper, t_gripper);
+    to_cv(X_CameraBoard[static_cast<std::size_t>(i)], R_target, t_target);
+  }
+  cv::Mat R, t;
+  cv::calibrateHandEye(R_gripper, t_gripper, R_target, t_target, R, t, cv::CALIB_HAND_EYE_TSAI);
+  cv::Mat rvec;
+  cv::Rodrigues(R, rvec);
+  HandEyeResult result;
+  result.X_FlangeCamera = PoseOf(rvec, t);
+
+  // The board in the base from every view; their mean (rotations averaged through quaternions,
+  // which are close) and the spread about it.
+  Eigen::Vector3d p = Eigen::Vector3d::Zero();
+  Eigen::Vector4d q_sum = Eigen::Vector4d::Zero();
+  std::vector<hw::Pose> boards;
+  for (int i = 0; i < n; ++i) {
+    const hw::Pose X = X_BaseFlange[static_cast<std::size_t>(i)] * result.X_FlangeCamera *
+                       X_CameraBoard[static_cast<std::size_t>(i)];
+    boards.push_back(X);
+    p += X.translation() / n;
+    Eigen::Quaterniond q(X.linear());
+    if (q_sum.dot(q.coeffs()) < 0) q.coeffs() *= -1.0;
+    q_sum += q.coeffs();
+  }
+  result.X_BaseBoard = hw::Pose::Identity();
+  result.X_BaseBoard.translation() = p;
+  result.X_BaseBoard.linear() = Eigen::Quaterniond(q_sum.normalized()).toRotationMatrix();
+  for (const hw::Pose& X : boards) {
+    result.max_position_residual_m =
+        std::max(result.max_position_residual_m,
+                 (X.translation() - result.X_BaseBoard.translation()).norm());
+    result.max_angle_residual_rad =
+        std::max(result.max_angle_residual_rad,
+                 Eigen::AngleAxisd(result.X_BaseBoard.linear().transpose() * X.linear()).angle());
+  }
+  return result;
+}
+
 }  // namespace binpick::perception

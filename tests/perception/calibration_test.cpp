@@ -207,5 +207,89 @@ TEST(CameraCalibration, AnImageWithoutTheBoardSaysSo) {
   EXPECT_EQ(wrong.why_not, "the image is empty or its size does not match its pixels");
 }
 
+// ---- Hand-eye -------------------------------------------------------------------------------
+
+const hw::Pose kTrueFlangeCamera = hw::FromKuka({70.3, -1.2, 40.6, 90.4, 0.3, -0.2});
+const hw::Pose kBoardInBase = hw::FromKuka({760, 20, 110, 3, 0, 0});
+
+// Views of the fixed board from flange poses turned about `axes` (unit vectors, one per view),
+// the camera about 0.3 m above the board; the board's pose in the camera with noise.
+struct HandEyeViews {
+  std::vector<hw::Pose> X_BaseFlange, X_CameraBoard;
+};
+HandEyeViews Views(const std::vector<Eigen::Vector3d>& axes, double noise_m, double noise_rad,
+                   std::uint64_t seed) {
+  std::mt19937_64 rng(seed);
+  std::normal_distribution<double> n(0.0, 1.0);
+  HandEyeViews v;
+  for (std::size_t i = 0; i < axes.size(); ++i) {
+    // The camera looks down at the board from 0.3 m, turned by up to 25 deg about the axis.
+    hw::Pose X_BaseCamera = kBoardInBase;
+    X_BaseCamera.linear() =
+        kBoardInBase.linear() *
+        Eigen::AngleAxisd(M_PI, Eigen::Vector3d::UnitX()).toRotationMatrix() *
+        Eigen::AngleAxisd((static_cast<double>(i) - 3.0) * 0.08, axes[i]).toRotationMatrix();
+    X_BaseCamera.translation() = kBoardInBase.translation() - 0.3 * X_BaseCamera.linear().col(2) +
+                                 Eigen::Vector3d(0.01 * static_cast<double>(i % 3), 0.0, 0.0);
+    v.X_BaseFlange.push_back(X_BaseCamera * kTrueFlangeCamera.inverse());
+    hw::Pose seen = X_BaseCamera.inverse() * kBoardInBase;
+    seen.translation() += noise_m * Eigen::Vector3d(n(rng), n(rng), n(rng));
+    seen.linear() =
+        seen.linear() *
+        Eigen::AngleAxisd(noise_rad * n(rng), Eigen::Vector3d(n(rng), n(rng), n(rng)).normalized())
+            .toRotationMatrix();
+    v.X_CameraBoard.push_back(seen);
+  }
+  return v;
+}
+
+TEST(HandEye, TheCameraOnTheFlangeIsFoundWithinTheTolerances) {
+  // Ten views turned about three different axes; board poses with 0.05 mm and 0.02 deg of noise
+  // (what a well-calibrated camera's solvePnP gives at 0.3 m).
+  std::vector<Eigen::Vector3d> axes;
+  for (int i = 0; i < 10; ++i)
+    axes.push_back(Eigen::Vector3d(i % 3 == 0, i % 3 == 1, i % 3 == 2).normalized());
+  const HandEyeViews v = Views(axes, 0.05e-3, 0.02 * M_PI / 180, 11);
+  const HandEyeResult r = CalibrateHandEye(v.X_BaseFlange, v.X_CameraBoard);
+  const hw::Pose error = kTrueFlangeCamera.inverse() * r.X_FlangeCamera;
+  std::printf("X_FlangeCamera off by %.3f mm and %.4f deg; board residuals %.3f mm, %.4f deg\n",
+              error.translation().norm() * 1e3,
+              Eigen::AngleAxisd(error.linear()).angle() * 180 / M_PI,
+              r.max_position_residual_m * 1e3, r.max_angle_residual_rad * 180 / M_PI);
+  EXPECT_LT(error.translation().norm(), 0.5e-3);                           // 0.5 mm
+  EXPECT_LT(Eigen::AngleAxisd(error.linear()).angle(), 0.1 * M_PI / 180);  // 0.1 deg
+  EXPECT_LT((r.X_BaseBoard.translation() - kBoardInBase.translation()).norm(), 0.5e-3);
+  EXPECT_LT(r.max_position_residual_m, 1e-3);
+}
+
+TEST(HandEye, RotationsAllAboutOneAxisAreDegenerate) {
+  const HandEyeViews v = Views(std::vector<Eigen::Vector3d>(8, Eigen::Vector3d::UnitZ()), 0, 0, 1);
+  try {
+    CalibrateHandEye(v.X_BaseFlange, v.X_CameraBoard);
+    FAIL() << "calibrated from rotations about one axis";
+  } catch (const CalibrationError& e) {
+    EXPECT_NE(std::string(e.what()).find("the flange's rotations between the views are all about "
+                                         "one axis"),
+              std::string::npos)
+        << e.what();
+  }
+}
+
+TEST(HandEye, TooFewOrMismatchedViewsAreRefused) {
+  const HandEyeViews v = Views(
+      {Eigen::Vector3d::UnitX(), Eigen::Vector3d::UnitY(), Eigen::Vector3d::UnitZ()}, 0, 0, 1);
+  try {
+    CalibrateHandEye(v.X_BaseFlange, v.X_CameraBoard);
+    FAIL();
+  } catch (const CalibrationError& e) {
+    EXPECT_STREQ(e.what(),
+                 "hand-eye calibration: 3 views; 5 are needed, with the flange turned "
+                 "about different axes");
+  }
+  std::vector<hw::Pose> fewer = v.X_CameraBoard;
+  fewer.pop_back();
+  EXPECT_THROW(CalibrateHandEye(v.X_BaseFlange, fewer), CalibrationError);
+}
+
 }  // namespace
 }  // namespace binpick::perception

@@ -92,4 +92,29 @@ IntrinsicsResult CalibrateIntrinsics(const std::vector<CornerView>& views,
                                      const Checkerboard& board, int width_px, int height_px,
                                      const IntrinsicsOptions& options = {});
 
+struct HandEyeOptions {
+  int min_views = 5;
+  // The flange's rotations between views must turn about axes at least this far apart: rotations
+  // all about one axis leave the camera's offset along it undetermined.
+  double min_axis_spread_deg = 15.0;
+  double min_rotation_deg = 5.0;  // a view pair turned less than this tells nothing of the axes
+};
+
+struct HandEyeResult {
+  hw::Pose X_FlangeCamera;  // the camera's optical frame on the flange
+  hw::Pose X_BaseBoard;     // where the fixed board stands, from all views
+  // How well the views agree with the result: the board's pose from each view against
+  // X_BaseBoard, the largest over the views.
+  double max_position_residual_m = 0.0;
+  double max_angle_residual_rad = 0.0;
+};
+
+/// The eye-in-hand calibration (Tsai-Lenz, OpenCV's calibrateHandEye): the camera on the flange
+/// viewing a fixed board; per view the flange's pose in the base (the robot's) and the board's in
+/// the camera (from CalibrateIntrinsics' X_CameraBoard, or solvePnP). Throws CalibrationError for
+/// too few views, or rotations that do not span two axes.
+HandEyeResult CalibrateHandEye(const std::vector<hw::Pose>& X_BaseFlange,
+                               const std::vector<hw::Pose>& X_CameraBoard,
+                               const HandEyeOptions& options = {});
+
 }  // namespace binpick::perception
