@@ -38,6 +38,19 @@ hw::Pose PoseOf(const cv::Mat& rvec, const cv::Mat& tvec) {
   return X;
 }
 
+// The largest angle between any two of the unit directions, deg; `lines`: a direction and its
+// opposite are the same (rotation axes).
+double LargestAngleDeg(const std::vector<Eigen::Vector3d>& directions, bool lines) {
+  double largest = 0.0;
+  for (std::size_t a = 0; a < directions.size(); ++a) {
+    for (std::size_t b = a + 1; b < directions.size(); ++b) {
+      const double c = directions[a].dot(directions[b]);
+      largest = std::max(largest, std::acos(std::clamp(lines ? std::abs(c) : c, -1.0, 1.0)));
+    }
+  }
+  return largest * 180.0 / M_PI;
+}
+
 double Median(std::vector<double> v) {
   if (v.empty()) return 0.0;
   std::nth_element(v.begin(), v.begin() + static_cast<long>(v.size() / 2), v.end());
@@ -186,14 +199,10 @@ IntrinsicsResult CalibrateIntrinsics(const std::vector<CornerView>& views,
   }
 
   // The board's orientations must differ: Zhang's method needs planes that are not parallel.
-  double spread_deg = 0.0;
   std::vector<Eigen::Vector3d> normals;
   for (std::size_t k = 0; k < used.size(); ++k)
     normals.push_back(PoseOf(rvecs[k], tvecs[k]).linear().col(2));
-  for (std::size_t a = 0; a < normals.size(); ++a)
-    for (std::size_t b = a + 1; b < normals.size(); ++b)
-      spread_deg = std::max(
-          spread_deg, std::acos(std::clamp(normals[a].dot(normals[b]), -1.0, 1.0)) * 180.0 / M_PI);
+  const double spread_deg = LargestAngleDeg(normals, false);
   if (spread_deg < options.min_tilt_spread_deg)
     throw CalibrationError(Format(
         "camera calibration: the board's orientation differs by at most %.1f deg between the "
@@ -249,11 +258,7 @@ HandEyeResult CalibrateHandEye(const std::vector<hw::Pose>& X_BaseFlange,
       if (turn.angle() * 180.0 / M_PI >= options.min_rotation_deg) axes.push_back(turn.axis());
     }
   }
-  double spread_deg = 0.0;
-  for (std::size_t a = 0; a < axes.size(); ++a)
-    for (std::size_t b = a + 1; b < axes.size(); ++b)
-      spread_deg = std::max(
-          spread_deg, std::acos(std::min(1.0, std::abs(axes[a].dot(axes[b])))) * 180.0 / M_PI);
+  const double spread_deg = LargestAngleDeg(axes, true);
   if (spread_deg < options.min_axis_spread_deg)
     throw CalibrationError(Format(
         "hand-eye calibration: the flange's rotations between the views are all about one axis "
