@@ -1,8 +1,11 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
+#include <limits>
 #include <numeric>
 
+#include <Eigen/Eigenvalues>
+#include <Eigen/Geometry>
 #include <opencv2/calib3d.hpp>
 #include <opencv2/core.hpp>
 #include <opencv2/imgproc.hpp>
@@ -312,6 +315,137 @@ HandEyeResult CalibrateHandEye(const std::vector<hw::Pose>& X_BaseFlange,
         std::max(result.max_angle_residual_rad,
                  Eigen::AngleAxisd(result.X_BaseBoard.linear().transpose() * X.linear()).angle());
   }
+  return result;
+}
+
+namespace {
+
+// The scanner's pose from the nine parameters: a rotation vector (rad) and a translation (m)
+// applied to the guess, then the sphere's centre.
+hw::Pose ScannerPose(const hw::Pose& guess, const Eigen::Matrix<double, 9, 1>& x) {
+  hw::Pose X = guess;
+  const Eigen::Vector3d w = x.head<3>();
+  if (w.norm() > 0) X.linear() = Eigen::AngleAxisd(w.norm(), w.normalized()) * guess.linear();
+  X.translation() = guess.translation() + x.segment<3>(3);
+  return X;
+}
+
+struct SpherePoint {
+  const hw::Pose* X_BaseFlange;
+  Eigen::Vector3d p_Scanner;
+};
+
+void SphereResiduals(const std::vector<SpherePoint>& points, double radius, const hw::Pose& guess,
+                     const Eigen::Matrix<double, 9, 1>& x, Eigen::VectorXd& r) {
+  const hw::Pose X = ScannerPose(guess, x);
+  const Eigen::Vector3d c = x.tail<3>();
+  for (std::size_t k = 0; k < points.size(); ++k)
+    r[static_cast<Eigen::Index>(k)] =
+        ((*points[k].X_BaseFlange) * (X * points[k].p_Scanner) - c).norm() - radius;
+}
+
+}  // namespace
+
+ScannerExtrinsicsResult CalibrateScannerOnSphere(const std::vector<SphereProfile>& profiles,
+                                                 double sphere_radius_m, const hw::Pose& guess,
+                                                 const ScannerExtrinsicsOptions& options) {
+  if (!(sphere_radius_m > 0) || !std::isfinite(sphere_radius_m))
+    throw CalibrationError(
+        Format("scanner calibration: the sphere's radius must be positive, got "
+               "%g m",
+               sphere_radius_m));
+  std::vector<SpherePoint> points;
+  int hitting = 0;
+  Eigen::Vector3d centroid = Eigen::Vector3d::Zero();
+  Eigen::Vector3d view = Eigen::Vector3d::Zero();
+  for (const SphereProfile& profile : profiles) {
+    if (profile.points_xz_m.empty()) continue;
+    ++hitting;
+    const hw::Pose X_BaseScanner = profile.X_BaseFlange * guess;
+    view += X_BaseScanner.linear().col(2);
+    for (const Eigen::Vector2d& q : profile.points_xz_m) {
+      if (!q.allFinite()) continue;
+      points.push_back({&profile.X_BaseFlange, Eigen::Vector3d(q.x(), 0.0, q.y())});
+      centroid += X_BaseScanner * points.back().p_Scanner;
+    }
+  }
+  if (hitting < options.min_profiles)
+    throw CalibrationError("scanner calibration: " + std::to_string(hitting) +
+                           " profiles hit the sphere; " + std::to_string(options.min_profiles) +
+                           " are needed, from flange poses turned in several directions");
+  const Eigen::Index n = static_cast<Eigen::Index>(points.size());
+  centroid /= static_cast<double>(n);
+  // The points lie on the side facing the scanner: the centre is a radius further along the view.
+  Eigen::Matrix<double, 9, 1> x = Eigen::Matrix<double, 9, 1>::Zero();
+  x.tail<3>() = centroid + sphere_radius_m * view.normalized();
+
+  Eigen::VectorXd r(n), r_try(n), r_plus(n), r_minus(n);
+  Eigen::MatrixXd J(n, 9);
+  SphereResiduals(points, sphere_radius_m, guess, x, r);
+  double cost = r.squaredNorm();
+  double lambda = 1e-3;
+  ScannerExtrinsicsResult result;
+  for (int it = 0; it < options.max_iterations; ++it) {
+    result.iterations = it + 1;
+    for (int j = 0; j < 9; ++j) {  // central differences: 1e-7 rad or m
+      Eigen::Matrix<double, 9, 1> d = Eigen::Matrix<double, 9, 1>::Zero();
+      d[j] = 1e-7;
+      SphereResiduals(points, sphere_radius_m, guess, x + d, r_plus);
+      SphereResiduals(points, sphere_radius_m, guess, x - d, r_minus);
+      J.col(j) = (r_plus - r_minus) / 2e-7;
+    }
+    const Eigen::Matrix<double, 9, 9> JtJ = J.transpose() * J;
+    const Eigen::Matrix<double, 9, 1> Jtr = J.transpose() * r;
+    bool improved = false;
+    bool converged = false;
+    for (int tries = 0; tries < 10 && !improved; ++tries) {
+      Eigen::Matrix<double, 9, 9> A = JtJ;
+      A.diagonal() *= 1.0 + lambda;
+      const Eigen::Matrix<double, 9, 1> step = A.ldlt().solve(-Jtr);
+      SphereResiduals(points, sphere_radius_m, guess, x + step, r_try);
+      const double c_try = r_try.squaredNorm();
+      if (c_try < cost) {
+        const double gain = cost - c_try;
+        x += step;
+        r = r_try;
+        cost = c_try;
+        lambda = std::max(lambda / 10, 1e-9);
+        improved = true;
+        converged = gain < 1e-12 * std::max(cost, 1e-18) || step.norm() < 1e-10;
+      } else {
+        lambda *= 10;
+      }
+    }
+    if (!improved || converged) break;
+  }
+  result.X_FlangeScanner = ScannerPose(guess, x);
+  result.sphere_centre_Base = x.tail<3>();
+  result.points = static_cast<int>(n);
+  result.rms_m = std::sqrt(cost / static_cast<double>(n));
+  // Standard errors from the last Jacobian.
+  const double sigma2 = cost / static_cast<double>(std::max<Eigen::Index>(1, n - 9));
+  const Eigen::Matrix<double, 9, 9> JtJ = J.transpose() * J;
+  const Eigen::MatrixXd normal = JtJ;
+  const Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd> eigen(normal);
+  const double smallest = eigen.eigenvalues().minCoeff();
+  const Eigen::Matrix<double, 9, 9> cov =
+      smallest > 1e-12 * eigen.eigenvalues().maxCoeff()
+          ? Eigen::Matrix<double, 9, 9>(sigma2 * JtJ.inverse())
+          : Eigen::Matrix<double, 9, 9>::Constant(std::numeric_limits<double>::infinity());
+  result.angle_sd_rad = std::sqrt(cov.diagonal().head<3>().maxCoeff());
+  result.position_sd_m = std::sqrt(cov.diagonal().segment<3>(3).maxCoeff());
+  if (!std::isfinite(result.position_sd_m) || !std::isfinite(result.angle_sd_rad))
+    throw CalibrationError(
+        "scanner calibration: the flange poses leave the scanner's pose undetermined (the fit is "
+        "singular): scan the sphere from poses turned about more axes and at several standoffs");
+  if (!(result.position_sd_m <= options.max_position_sd_m) ||
+      !(result.angle_sd_rad <= options.max_angle_sd_rad))
+    throw CalibrationError(Format(
+        "scanner calibration: the flange poses leave the scanner's pose undetermined (standard "
+        "errors %.3f mm and %.4f deg, at most %.3f mm accepted): scan the sphere from poses "
+        "turned about more axes and at several standoffs",
+        result.position_sd_m * 1e3, result.angle_sd_rad * 180.0 / M_PI,
+        options.max_position_sd_m * 1e3));
   return result;
 }
 

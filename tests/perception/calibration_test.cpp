@@ -291,5 +291,104 @@ TEST(HandEye, TooFewOrMismatchedViewsAreRefused) {
   EXPECT_THROW(CalibrateHandEye(v.X_BaseFlange, fewer), CalibrationError);
 }
 
+// ---- The scanner on the flange ----------------------------------------------------------
+
+const hw::Pose kTrueFlangeScanner = hw::FromKuka({-70.6, 0.4, 119.3, 0.6, -0.4, 0.3});
+const hw::Pose kNominalFlangeScanner = hw::FromKuka({-70, 0, 120, 0, 0, 0});
+const Eigen::Vector3d kSphereCentre(0.750, 0.010, 0.130);
+constexpr double kSphereRadius = 0.0125;
+
+// A profile of the sphere from the scanner at X_BaseScanner: rays along the sensor's z from its
+// x-z plane, 0.2 mm apart, the near hits within 70-120 mm, with depth noise.
+SphereProfile Profile(const hw::Pose& X_BaseScanner, double noise_m, std::mt19937_64& rng) {
+  std::normal_distribution<double> n(0.0, noise_m);
+  SphereProfile p;
+  p.X_BaseFlange = X_BaseScanner * kTrueFlangeScanner.inverse();
+  const Eigen::Vector3d c = X_BaseScanner.inverse() * kSphereCentre;
+  for (double x = -0.025; x <= 0.025; x += 0.0002) {
+    const double d2 = kSphereRadius * kSphereRadius - (x - c.x()) * (x - c.x()) - c.y() * c.y();
+    if (d2 <= 0) continue;
+    const double z = c.z() - std::sqrt(d2);
+    if (z < 0.070 || z > 0.120) continue;
+    p.points_xz_m.emplace_back(x, z + n(rng));
+  }
+  return p;
+}
+
+// Sweeps over the sphere: the scanner looking down at it, the line stepped across it, from each of
+// the given tilts (about the base's x and y, deg); each sweep at its own standoff (85 to 105 mm)
+// and off the sphere's centre along the line by its own amount, unless `same_standoff`. (A
+// sphere looks the same from anywhere at one distance: sweeps that all pass through its centre
+// at one standoff cannot tell a turn of the scanner about the line of those centres.)
+std::vector<SphereProfile> Sweeps(const std::vector<std::pair<double, double>>& tilts,
+                                  double noise_m, std::uint64_t seed, bool same_standoff = false) {
+  std::mt19937_64 rng(seed);
+  std::vector<SphereProfile> profiles;
+  int sweep = 0;
+  for (const auto& [ax, ay] : tilts) {
+    const double standoff = same_standoff ? 0.095 : 0.085 + 0.004 * (sweep % 6);
+    const double along = same_standoff ? 0.0 : -0.006 + 0.0025 * (sweep % 5);
+    ++sweep;
+    const Eigen::Matrix3d R = (Eigen::AngleAxisd(ax * M_PI / 180, Eigen::Vector3d::UnitX()) *
+                               Eigen::AngleAxisd(ay * M_PI / 180, Eigen::Vector3d::UnitY()) *
+                               Eigen::AngleAxisd(M_PI, Eigen::Vector3d::UnitX()))
+                                  .toRotationMatrix();
+    for (double s = -0.010; s <= 0.010; s += 0.001) {
+      hw::Pose X = hw::Pose::Identity();
+      X.linear() = R;
+      X.translation() = kSphereCentre - standoff * R.col(2) + s * R.col(1) + along * R.col(0);
+      SphereProfile p = Profile(X, noise_m, rng);
+      if (!p.points_xz_m.empty()) profiles.push_back(std::move(p));
+    }
+  }
+  return profiles;
+}
+
+TEST(ScannerCalibration, TheScannerOnTheFlangeIsFoundFromSweepsOverASphere) {
+  const std::vector<SphereProfile> profiles =
+      Sweeps({{0, 0}, {20, 0}, {-20, 0}, {0, 20}, {0, -20}, {15, 15}}, 5e-6, 3);
+  const ScannerExtrinsicsResult r =
+      CalibrateScannerOnSphere(profiles, kSphereRadius, kNominalFlangeScanner);
+  const hw::Pose error = kTrueFlangeScanner.inverse() * r.X_FlangeScanner;
+  std::printf(
+      "X_FlangeScanner off by %.4f mm and %.4f deg (nominal: %.3f mm, %.3f deg); rms "
+      "%.2f um over %d points in %d iterations\n",
+      error.translation().norm() * 1e3, Eigen::AngleAxisd(error.linear()).angle() * 180 / M_PI,
+      (kTrueFlangeScanner.inverse() * kNominalFlangeScanner).translation().norm() * 1e3,
+      Eigen::AngleAxisd((kTrueFlangeScanner.inverse() * kNominalFlangeScanner).linear()).angle() *
+          180 / M_PI,
+      r.rms_m * 1e6, r.points, r.iterations);
+  EXPECT_LT(error.translation().norm(), 0.2e-3);                           // 0.2 mm
+  EXPECT_LT(Eigen::AngleAxisd(error.linear()).angle(), 0.1 * M_PI / 180);  // 0.1 deg
+  EXPECT_LT((r.sphere_centre_Base - kSphereCentre).norm(), 0.2e-3);
+  EXPECT_LT(r.rms_m, 10e-6);  // the noise is 5 um
+}
+
+TEST(ScannerCalibration, SweepsFromOneDirectionLeaveItUndetermined) {
+  // The scanner always looking straight down from one standoff, through the sphere's centre.
+  const std::vector<SphereProfile> profiles = Sweeps({{0, 0}, {0, 0}, {0, 0}}, 5e-6, 4, true);
+  try {
+    CalibrateScannerOnSphere(profiles, kSphereRadius, kNominalFlangeScanner);
+    FAIL() << "calibrated from one direction";
+  } catch (const CalibrationError& e) {
+    EXPECT_NE(std::string(e.what()).find("leave the scanner's pose undetermined"),
+              std::string::npos)
+        << e.what();
+  }
+}
+
+TEST(ScannerCalibration, TooFewProfilesAreRefused) {
+  std::vector<SphereProfile> profiles = Sweeps({{0, 0}}, 5e-6, 5);
+  profiles.resize(5);
+  try {
+    CalibrateScannerOnSphere(profiles, kSphereRadius, kNominalFlangeScanner);
+    FAIL();
+  } catch (const CalibrationError& e) {
+    EXPECT_STREQ(e.what(),
+                 "scanner calibration: 5 profiles hit the sphere; 20 are needed, from "
+                 "flange poses turned in several directions");
+  }
+}
+
 }  // namespace
 }  // namespace binpick::perception

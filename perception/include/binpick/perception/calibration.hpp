@@ -117,4 +117,39 @@ HandEyeResult CalibrateHandEye(const std::vector<hw::Pose>& X_BaseFlange,
                                const std::vector<hw::Pose>& X_CameraBoard,
                                const HandEyeOptions& options = {});
 
+/// One laser profile of a calibration sphere: its points in the scanner's frame (x along the
+/// line, z the distance; y = 0) and the flange's pose in the base when it was taken.
+struct SphereProfile {
+  hw::Pose X_BaseFlange;
+  std::vector<Eigen::Vector2d> points_xz_m;
+};
+
+struct ScannerExtrinsicsOptions {
+  int min_profiles = 20;  // profiles that hit the sphere
+  int max_iterations = 50;
+  // The fit's standard errors from the Jacobian: above these the pose set leaves the result
+  // undetermined (too few directions of view) and it is refused.
+  double max_position_sd_m = 0.05e-3;
+  double max_angle_sd_rad = 0.02 * 3.14159265358979323846 / 180.0;
+};
+
+struct ScannerExtrinsicsResult {
+  hw::Pose X_FlangeScanner;
+  Eigen::Vector3d sphere_centre_Base = Eigen::Vector3d::Zero();
+  double rms_m = 0.0;  // of the points' distances to the sphere
+  int points = 0;
+  int iterations = 0;
+  double position_sd_m = 0.0;  // the largest standard error of the translation
+  double angle_sd_rad = 0.0;   // and of the rotation
+};
+
+/// The laser scanner's pose on the flange from profiles of a sphere of known radius standing
+/// still in the cell, taken from several flange poses: a Levenberg-Marquardt fit of the
+/// scanner's pose and the sphere's centre to the points' distances from the sphere, from `guess`
+/// (the nominal mount). Throws CalibrationError for too few profiles and for a pose set that
+/// leaves the result undetermined (standard errors above the options').
+ScannerExtrinsicsResult CalibrateScannerOnSphere(const std::vector<SphereProfile>& profiles,
+                                                 double sphere_radius_m, const hw::Pose& guess,
+                                                 const ScannerExtrinsicsOptions& options = {});
+
 }  // namespace binpick::perception
