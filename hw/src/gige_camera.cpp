@@ -366,11 +366,21 @@ Image GigECamera::Grab(std::chrono::milliseconds timeout) {
                            "); it will be reopened at the next grab");
       }
     }
-    const auto left = std::chrono::duration_cast<std::chrono::microseconds>(
-        deadline - std::chrono::steady_clock::now());
-    ArvBuffer* buffer = left.count() > 0 ? arv_stream_timeout_pop_buffer(
-                                               m.stream, static_cast<guint64>(left.count()))
-                                         : nullptr;
+    // The next buffer with a frame in it. A buffer Aravis gives back cleared (as after the
+    // stream started) holds no frame of this trigger and says nothing of the link: wait on.
+    ArvBuffer* buffer = nullptr;
+    for (;;) {
+      const auto left = std::chrono::duration_cast<std::chrono::microseconds>(
+          deadline - std::chrono::steady_clock::now());
+      buffer = left.count() > 0
+                   ? arv_stream_timeout_pop_buffer(m.stream, static_cast<guint64>(left.count()))
+                   : nullptr;
+      if (!buffer) break;
+      const ArvBufferStatus status = arv_buffer_get_status(buffer);
+      if (status != ARV_BUFFER_STATUS_CLEARED && status != ARV_BUFFER_STATUS_FILLING) break;
+      arv_stream_push_buffer(m.stream, buffer);
+      buffer = nullptr;
+    }
     if (!buffer) {
       ++m.stats.timeouts;
       // Aravis's heartbeat may already have said so; a register read costs its GVCP timeouts.

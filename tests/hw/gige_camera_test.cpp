@@ -221,10 +221,8 @@ TEST_F(GigECameraTest, FramesWithMissingPacketsAreReportedAndRetried) {
         << e.what();
   }
   GigECameraStats stats = camera->Stats();
-  // The first try and frame_retries = 2 more, each a buffer Aravis marked as missing packets.
-  // (Its own missing-packet counter is not asserted: in one run of 244 it stayed 0 while the
-  // buffers came back with that status.)
-  EXPECT_EQ(stats.incomplete_frames, 3u);
+  EXPECT_EQ(stats.incomplete_frames, 3u);  // the first try and frame_retries = 2 more
+  EXPECT_GT(stats.missing_packets, 0u);
   // The link heals: the next grab is whole, and the buffers all came back to the pool.
   fake.SetLostRatio(0.0);
   for (int k = 0; k < 6; ++k) {
