@@ -3,6 +3,7 @@
 #include <cstdio>
 #include <limits>
 #include <numeric>
+#include <optional>
 
 #include <Eigen/Eigenvalues>
 #include <Eigen/Geometry>
@@ -446,6 +447,143 @@ ScannerExtrinsicsResult CalibrateScannerOnSphere(const std::vector<SphereProfile
         "turned about more axes and at several standoffs",
         result.position_sd_m * 1e3, result.angle_sd_rad * 180.0 / M_PI,
         options.max_position_sd_m * 1e3));
+  return result;
+}
+
+namespace {
+
+struct EdgePoint {
+  hw::Timestamp stamp;
+  Eigen::Vector3d p_Scanner;
+};
+
+// The top of the largest step in a profile, if one is at least min_step high.
+std::optional<Eigen::Vector3d> StepTop(const hw::Profile& profile, double min_step) {
+  std::optional<Eigen::Vector3d> top;
+  double largest = min_step;
+  const hw::ProfilePoint* previous = nullptr;
+  for (const hw::ProfilePoint& q : profile.points) {
+    if (!q.Valid()) continue;
+    if (previous) {
+      const double jump = std::abs(static_cast<double>(q.z_m) - previous->z_m);
+      if (jump >= largest) {
+        largest = jump;
+        const hw::ProfilePoint& upper = q.z_m < previous->z_m ? q : *previous;  // nearer: higher
+        top = Eigen::Vector3d(upper.x_m, 0.0, upper.z_m);
+      }
+    }
+    previous = &q;
+  }
+  return top;
+}
+
+// Mean squared distance of points (x, y) to their best line; points without a pose are left out.
+double LineSpread(const std::vector<EdgePoint>& edge, const hw::PoseHistory& poses,
+                  const hw::Pose& X_FlangeScanner, double offset_s, int* used) {
+  std::vector<Eigen::Vector2d> xy;
+  xy.reserve(edge.size());
+  const hw::Timestamp shift = hw::FromSeconds(offset_s);
+  for (const EdgePoint& e : edge) {
+    const std::optional<hw::Pose> X = poses.TryAt(e.stamp - shift);
+    if (X) xy.push_back(((*X) * X_FlangeScanner * e.p_Scanner).head<2>());
+  }
+  if (used) *used = static_cast<int>(xy.size());
+  if (xy.size() < 3) return std::numeric_limits<double>::infinity();
+  Eigen::Vector2d mean = Eigen::Vector2d::Zero();
+  for (const Eigen::Vector2d& p : xy) mean += p;
+  mean /= static_cast<double>(xy.size());
+  Eigen::Matrix2d cov = Eigen::Matrix2d::Zero();
+  for (const Eigen::Vector2d& p : xy) cov += (p - mean) * (p - mean).transpose();
+  cov /= static_cast<double>(xy.size());
+  return Eigen::SelfAdjointEigenSolver<Eigen::Matrix2d>(cov).eigenvalues()[0];
+}
+
+}  // namespace
+
+TimeOffsetResult EstimateTimeOffset(const std::vector<hw::Profile>& profiles,
+                                    const hw::PoseHistory& X_BaseFlange,
+                                    const hw::Pose& X_FlangeScanner,
+                                    const TimeOffsetOptions& options) {
+  std::vector<EdgePoint> edge;
+  for (const hw::Profile& profile : profiles)
+    if (const std::optional<Eigen::Vector3d> top = StepTop(profile, options.min_step_m))
+      edge.push_back({profile.stamp, *top});
+  TimeOffsetResult result;
+  result.edge_points = static_cast<int>(edge.size());
+  if (result.edge_points < options.min_edge_points)
+    throw CalibrationError(Format(
+        "time offset: %g profiles show a step of %.1f mm or more; %g are needed: sweep over the "
+        "edge, both ways",
+        static_cast<double>(edge.size()), options.min_step_m * 1e3,
+        static_cast<double>(options.min_edge_points)));
+  // Both directions across the edge: the scanner's velocity against the edge points' line.
+  std::vector<Eigen::Vector2d> xy;
+  std::vector<Eigen::Vector2d> velocity;
+  const hw::Timestamp dt = std::chrono::milliseconds(5);
+  for (const EdgePoint& e : edge) {
+    const std::optional<hw::Pose> a = X_BaseFlange.TryAt(e.stamp - dt);
+    const std::optional<hw::Pose> b = X_BaseFlange.TryAt(e.stamp + dt);
+    const std::optional<hw::Pose> X = X_BaseFlange.TryAt(e.stamp);
+    if (!a || !b || !X) continue;
+    xy.push_back(((*X) * X_FlangeScanner * e.p_Scanner).head<2>());
+    velocity.push_back(((*b) * X_FlangeScanner).translation().head<2>() -
+                       ((*a) * X_FlangeScanner).translation().head<2>());
+  }
+  if (xy.size() >= 3) {
+    Eigen::Vector2d mean = Eigen::Vector2d::Zero();
+    for (const Eigen::Vector2d& p : xy) mean += p;
+    mean /= static_cast<double>(xy.size());
+    Eigen::Matrix2d cov = Eigen::Matrix2d::Zero();
+    for (const Eigen::Vector2d& p : xy) cov += (p - mean) * (p - mean).transpose();
+    const Eigen::Vector2d normal =
+        Eigen::SelfAdjointEigenSolver<Eigen::Matrix2d>(cov).eigenvectors().col(0);
+    const double limit = options.min_speed_mps * 2 * hw::ToSeconds(dt);
+    for (const Eigen::Vector2d& v : velocity) {
+      const double across = v.dot(normal);
+      result.forward += across > limit;
+      result.backward += across < -limit;
+    }
+  }
+  if (result.forward < options.min_edge_points / 4 || result.backward < options.min_edge_points / 4)
+    throw CalibrationError("time offset: the edge was swept " + std::to_string(result.forward) +
+                           " times one way and " + std::to_string(result.backward) +
+                           " the other: the offset needs sweeps across it in both directions");
+
+  // A coarse search, then golden sections around the best.
+  const auto spread = [&](double offset) {
+    return LineSpread(edge, X_BaseFlange, X_FlangeScanner, offset, nullptr);
+  };
+  double best = 0.0;
+  double best_cost = spread(0.0);
+  for (double o = -options.search_s; o <= options.search_s; o += 0.0005) {
+    const double c = spread(o);
+    if (c < best_cost) {
+      best_cost = c;
+      best = o;
+    }
+  }
+  double lo = best - 0.0005, hi = best + 0.0005;
+  const double golden = 0.5 * (std::sqrt(5.0) - 1.0);
+  double a = hi - golden * (hi - lo), b = lo + golden * (hi - lo);
+  double fa = spread(a), fb = spread(b);
+  while (hi - lo > 1e-6) {
+    if (fa < fb) {
+      hi = b;
+      b = a;
+      fb = fa;
+      a = hi - golden * (hi - lo);
+      fa = spread(a);
+    } else {
+      lo = a;
+      a = b;
+      fa = fb;
+      b = lo + golden * (hi - lo);
+      fb = spread(b);
+    }
+  }
+  result.offset_s = 0.5 * (lo + hi);
+  result.rms_m = std::sqrt(spread(result.offset_s));
+  result.rms_at_zero_m = std::sqrt(spread(0.0));
   return result;
 }
 

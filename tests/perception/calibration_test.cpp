@@ -390,5 +390,93 @@ TEST(ScannerCalibration, TooFewProfilesAreRefused) {
   }
 }
 
+// ---- The time offset ----------------------------------------------------------------------
+
+// A block 5 mm high on a plate at z = 100 mm of the base, its edge the line through (0.75, 0)
+// at 30 deg to the base's y; the scanner's line along the base's y, 95 mm above the plate,
+// sweeping along x at 50 mm/s over the edge and back; the profiles' clock `latency_s` ahead of
+// the poses'. The poses every 12 ms, the profiles at 200 Hz.
+struct EdgeScan {
+  std::vector<hw::Profile> profiles;
+  hw::PoseHistory X_BaseFlange;
+};
+EdgeScan Edge(double latency_s, bool both_ways, std::uint64_t seed) {
+  std::mt19937_64 rng(seed);
+  std::normal_distribution<double> noise(0.0, 5e-6);
+  const double plate_z = 0.100, block = 0.005, speed = 0.05;
+  const Eigen::Vector2d edge_point(0.75, 0.0);
+  const Eigen::Vector2d edge_normal =
+      Eigen::Vector2d(std::cos(M_PI / 6), -std::sin(M_PI / 6));  // 30 deg off the y axis
+  hw::Pose X_BaseScanner = hw::Pose::Identity();
+  // The sensor's x along the base's y, z down.
+  X_BaseScanner.linear() << 0, 1, 0, 1, 0, 0, 0, 0, -1;
+  const double duration = both_ways ? 1.6 : 0.8;
+  const auto x_at = [&](double t) {  // from 0.73 to 0.77 and back
+    const double there = 0.73 + speed * std::min(t, 0.8);
+    return t <= 0.8 ? there : 0.77 - speed * (t - 0.8);
+  };
+  EdgeScan scan;
+  for (double t = 0.0; t <= duration + 1e-9; t += 0.012) {
+    hw::Pose X = X_BaseScanner;
+    X.translation() = Eigen::Vector3d(x_at(t), 0.0, plate_z + 0.095);
+    scan.X_BaseFlange.Append(hw::FromSeconds(t + 1.0), X * kTrueFlangeScanner.inverse());
+  }
+  for (double t = 0.01; t <= duration - 0.01; t += 0.005) {
+    hw::Profile profile;
+    profile.stamp = hw::FromSeconds(t + 1.0 + latency_s);
+    const Eigen::Vector2d at(x_at(t), 0.0);
+    for (int k = 0; k < 1280; ++k) {
+      const double xs = -0.025 + 0.05 * k / 1279.0;  // along the sensor's x = the base's y
+      const Eigen::Vector2d p = at + Eigen::Vector2d(0.0, xs);
+      const bool on_block = (p - edge_point).dot(edge_normal) > 0;
+      hw::ProfilePoint q;
+      q.x_m = static_cast<float>(xs);
+      q.z_m = static_cast<float>(0.095 - (on_block ? block : 0.0) + noise(rng));
+      q.intensity = 200;
+      profile.points.push_back(q);
+    }
+    scan.profiles.push_back(std::move(profile));
+  }
+  return scan;
+}
+
+TEST(TimeOffset, SweepsBothWaysOverASlantedEdgeGiveTheOffsetWithinAMillisecond) {
+  const EdgeScan scan = Edge(0.0037, true, 1);
+  const TimeOffsetResult r =
+      EstimateTimeOffset(scan.profiles, scan.X_BaseFlange, kTrueFlangeScanner);
+  std::printf(
+      "offset %.3f ms (true 3.700 ms); edge points %d (%d one way, %d back), rms %.1f um "
+      "(%.1f um at no offset)\n",
+      r.offset_s * 1e3, r.edge_points, r.forward, r.backward, r.rms_m * 1e6, r.rms_at_zero_m * 1e6);
+  EXPECT_NEAR(r.offset_s, 0.0037, 0.001);  // 1 ms
+  EXPECT_LT(r.rms_m, r.rms_at_zero_m);
+}
+
+TEST(TimeOffset, SweepsOneWayAreRefused) {
+  const EdgeScan scan = Edge(0.0037, false, 2);
+  try {
+    EstimateTimeOffset(scan.profiles, scan.X_BaseFlange, kTrueFlangeScanner);
+    FAIL() << "an offset from sweeps one way";
+  } catch (const CalibrationError& e) {
+    EXPECT_NE(std::string(e.what()).find("needs sweeps across it in both directions"),
+              std::string::npos)
+        << e.what();
+  }
+}
+
+TEST(TimeOffset, NoEdgeIsRefused) {
+  EdgeScan scan = Edge(0.0, true, 3);
+  for (hw::Profile& p : scan.profiles)
+    for (hw::ProfilePoint& q : p.points) q.z_m = 0.095f;  // a flat plate
+  try {
+    EstimateTimeOffset(scan.profiles, scan.X_BaseFlange, kTrueFlangeScanner);
+    FAIL();
+  } catch (const CalibrationError& e) {
+    EXPECT_STREQ(e.what(),
+                 "time offset: 0 profiles show a step of 2.0 mm or more; 40 are needed: "
+                 "sweep over the edge, both ways");
+  }
+}
+
 }  // namespace
 }  // namespace binpick::perception

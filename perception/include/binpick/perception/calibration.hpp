@@ -13,6 +13,8 @@
 #include <binpick/hw/cell_config.hpp>
 #include <binpick/hw/errors.hpp>
 #include <binpick/hw/pose.hpp>
+#include <binpick/hw/pose_history.hpp>
+#include <binpick/hw/profile_scanner.hpp>
 
 namespace binpick::perception {
 
@@ -151,5 +153,33 @@ struct ScannerExtrinsicsResult {
 ScannerExtrinsicsResult CalibrateScannerOnSphere(const std::vector<SphereProfile>& profiles,
                                                  double sphere_radius_m, const hw::Pose& guess,
                                                  const ScannerExtrinsicsOptions& options = {});
+
+struct TimeOffsetOptions {
+  double search_s = 0.1;         // the offset is looked for within +- this
+  double min_step_m = 0.002;     // the edge's height: a jump of z this large between points
+  int min_edge_points = 40;      // profiles that crossed the edge
+  double min_speed_mps = 0.002;  // sweeping slower than this across the edge tells nothing
+};
+
+struct TimeOffsetResult {
+  double offset_s = 0.0;       // the profile clock minus the pose clock
+  double rms_m = 0.0;          // the edge points' distance to one line at that offset
+  double rms_at_zero_m = 0.0;  // ... and with no offset
+  int edge_points = 0;
+  int forward = 0, backward = 0;  // edge points swept one way and the other across the edge
+};
+
+/// The time offset between the scanner's profiles and the robot's poses, from sweeps in both
+/// directions over a straight sharp edge (a step of at least min_step_m, best slanted against
+/// the laser line). In each profile the top of the step is the edge point; placed in the base
+/// with the flange's pose at (profile time - offset) and the calibrated X_FlangeScanner, the
+/// points of both directions lie on one line only at the true offset: a wrong one shifts each
+/// direction's points by speed x error the opposite way. The offset minimises the points'
+/// distance to their best line. Throws CalibrationError for too few edge points, or for sweeps
+/// in one direction only.
+TimeOffsetResult EstimateTimeOffset(const std::vector<hw::Profile>& profiles,
+                                    const hw::PoseHistory& X_BaseFlange,
+                                    const hw::Pose& X_FlangeScanner,
+                                    const TimeOffsetOptions& options = {});
 
 }  // namespace binpick::perception
