@@ -477,9 +477,31 @@ std::optional<Eigen::Vector3d> StepTop(const hw::Profile& profile, double min_st
   return top;
 }
 
-// Mean squared distance of points (x, y) to their best line; points without a pose are left out.
+// The best line through points of a plane: its normal, and the points' mean squared distance
+// to it (infinite for fewer than 3).
+struct Line2 {
+  Eigen::Vector2d normal = Eigen::Vector2d::UnitX();
+  double spread_m2 = std::numeric_limits<double>::infinity();
+};
+Line2 BestLine(const std::vector<Eigen::Vector2d>& xy) {
+  Line2 line;
+  if (xy.size() < 3) return line;
+  Eigen::Vector2d mean = Eigen::Vector2d::Zero();
+  for (const Eigen::Vector2d& p : xy) mean += p;
+  mean /= static_cast<double>(xy.size());
+  Eigen::Matrix2d cov = Eigen::Matrix2d::Zero();
+  for (const Eigen::Vector2d& p : xy) cov += (p - mean) * (p - mean).transpose();
+  cov /= static_cast<double>(xy.size());
+  const Eigen::SelfAdjointEigenSolver<Eigen::Matrix2d> eigen(cov);
+  line.normal = eigen.eigenvectors().col(0);
+  line.spread_m2 = eigen.eigenvalues()[0];
+  return line;
+}
+
+// The edge points' spread about their best line (base x-y) with the poses taken `offset_s`
+// before each profile's stamp; points without a pose are left out.
 double LineSpread(const std::vector<EdgePoint>& edge, const hw::PoseHistory& poses,
-                  const hw::Pose& X_FlangeScanner, double offset_s, int* used) {
+                  const hw::Pose& X_FlangeScanner, double offset_s) {
   std::vector<Eigen::Vector2d> xy;
   xy.reserve(edge.size());
   const hw::Timestamp shift = hw::FromSeconds(offset_s);
@@ -487,15 +509,7 @@ double LineSpread(const std::vector<EdgePoint>& edge, const hw::PoseHistory& pos
     const std::optional<hw::Pose> X = poses.TryAt(e.stamp - shift);
     if (X) xy.push_back(((*X) * X_FlangeScanner * e.p_Scanner).head<2>());
   }
-  if (used) *used = static_cast<int>(xy.size());
-  if (xy.size() < 3) return std::numeric_limits<double>::infinity();
-  Eigen::Vector2d mean = Eigen::Vector2d::Zero();
-  for (const Eigen::Vector2d& p : xy) mean += p;
-  mean /= static_cast<double>(xy.size());
-  Eigen::Matrix2d cov = Eigen::Matrix2d::Zero();
-  for (const Eigen::Vector2d& p : xy) cov += (p - mean) * (p - mean).transpose();
-  cov /= static_cast<double>(xy.size());
-  return Eigen::SelfAdjointEigenSolver<Eigen::Matrix2d>(cov).eigenvalues()[0];
+  return BestLine(xy).spread_m2;
 }
 
 }  // namespace
@@ -530,13 +544,7 @@ TimeOffsetResult EstimateTimeOffset(const std::vector<hw::Profile>& profiles,
                        ((*a) * X_FlangeScanner).translation().head<2>());
   }
   if (xy.size() >= 3) {
-    Eigen::Vector2d mean = Eigen::Vector2d::Zero();
-    for (const Eigen::Vector2d& p : xy) mean += p;
-    mean /= static_cast<double>(xy.size());
-    Eigen::Matrix2d cov = Eigen::Matrix2d::Zero();
-    for (const Eigen::Vector2d& p : xy) cov += (p - mean) * (p - mean).transpose();
-    const Eigen::Vector2d normal =
-        Eigen::SelfAdjointEigenSolver<Eigen::Matrix2d>(cov).eigenvectors().col(0);
+    const Eigen::Vector2d normal = BestLine(xy).normal;
     const double limit = options.min_speed_mps * 2 * hw::ToSeconds(dt);
     for (const Eigen::Vector2d& v : velocity) {
       const double across = v.dot(normal);
@@ -551,7 +559,7 @@ TimeOffsetResult EstimateTimeOffset(const std::vector<hw::Profile>& profiles,
 
   // A coarse search, then golden sections around the best.
   const auto spread = [&](double offset) {
-    return LineSpread(edge, X_BaseFlange, X_FlangeScanner, offset, nullptr);
+    return LineSpread(edge, X_BaseFlange, X_FlangeScanner, offset);
   };
   double best = 0.0;
   double best_cost = spread(0.0);
