@@ -4,6 +4,8 @@ add_library(binpick_control
   src/cli_config.cpp
   src/cli_devices.cpp
   src/cli_clear_cell.cpp
+  src/cli_calibrate.cpp
+  src/config_edit.cpp
   src/clear_output.cpp
   src/cli_robot.cpp
   src/boat_scan.cpp

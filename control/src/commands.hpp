@@ -32,6 +32,8 @@ void AddScanCommand(CLI::App& app, CliContext& ctx);
 void AddPerceptionCommands(CLI::App& app, CliContext& ctx);
 void AddClearCommand(CLI::App& app, CliContext& ctx);
 void AddKrlCommands(CLI::App& app, CliContext& ctx);
+/// calibrate camera|hand-eye|scanner|time-offset: on the twin (in builds with it) or the cell.
+void AddCalibrateCommand(CLI::App& app, CliContext& ctx);
 
 }  // namespace binpick::control::internal
 

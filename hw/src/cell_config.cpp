@@ -287,6 +287,25 @@ class Section {
     out = std::chrono::duration<Rep, Period>(static_cast<Rep>(std::llround(ticks)));
   }
 
+  /// A record of values under any keys, each a number or text (what `binpick calibrate` writes:
+  /// residuals, counts, dates). Checked for shape, not read.
+  void Record(const std::string& key) {
+    YAML::Node n = Child(key, false);
+    if (!n) return;
+    if (!n.IsMap()) {
+      Bad(n, key, "expected a map of values, got " + Describe(n));
+      return;
+    }
+    for (auto it = n.begin(); it != n.end(); ++it) {
+      if (!it->first.IsScalar()) {
+        Bad(it->first, key, "a key must be a plain name, got " + Describe(it->first));
+      } else if (!it->second.IsScalar()) {
+        Bad(it->second, key + "." + it->first.Scalar(),
+            "expected a number or text, got " + Describe(it->second));
+      }
+    }
+  }
+
   /// Reports keys that are not part of this section, and keys given twice.
   void Finish() {
     if (!valid_) return;
@@ -486,6 +505,10 @@ void ReadCalibration(Section s, Calibration& c) {
   s.PoseValue("X_FlangeCamera", c.X_FlangeCamera, true);
   s.PoseValue("X_FlangeScanner", c.X_FlangeScanner, true);
   s.Duration("scanner_time_offset_ms", c.scanner_time_offset, 1e-3, Between(-1000, 1000));
+  // What binpick calibrate measured when it wrote the values above.
+  Section residuals = s.Map("residuals");
+  for (const char* k : {"camera", "hand_eye", "scanner", "time_offset"}) residuals.Record(k);
+  residuals.Finish();
   s.Finish();
 }
 

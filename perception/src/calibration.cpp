@@ -12,6 +12,7 @@
 #include <opencv2/imgproc.hpp>
 
 #include <binpick/perception/calibration.hpp>
+#include <binpick/perception/image.hpp>
 
 namespace binpick::perception {
 
@@ -317,6 +318,158 @@ HandEyeResult CalibrateHandEye(const std::vector<hw::Pose>& X_BaseFlange,
                  Eigen::AngleAxisd(result.X_BaseBoard.linear().transpose() * X.linear()).angle());
   }
   return result;
+}
+
+hw::Pose BoardInCamera(const CornerView& view, const Checkerboard& board,
+                       const hw::CameraIntrinsics& intrinsics, double* rms_px) {
+  board.Check();
+  const std::size_t n = static_cast<std::size_t>(board.inner_cols * board.inner_rows);
+  if (!view.found || view.corners_px.size() != n)
+    throw CalibrationError(
+        "board pose: the view does not show the whole board (" +
+        (view.found ? std::to_string(view.corners_px.size()) + " corners of " + std::to_string(n)
+                    : view.why_not) +
+        ")");
+  const std::vector<cv::Point3f> object = BoardPoints(board);
+  std::vector<cv::Point2f> image;
+  for (const Eigen::Vector2d& p : view.corners_px)
+    image.emplace_back(static_cast<float>(p.x()), static_cast<float>(p.y()));
+  const hw::CameraIntrinsics& k = intrinsics;
+  const cv::Mat K = (cv::Mat_<double>(3, 3) << k.fx_px, 0, k.cx_px, 0, k.fy_px, k.cy_px, 0, 0, 1);
+  const cv::Mat dist = (cv::Mat_<double>(1, 5) << k.distortion[0], k.distortion[1], k.distortion[2],
+                        k.distortion[3], k.distortion[4]);
+  cv::Mat rvec, tvec;
+  if (!cv::solvePnP(object, image, K, dist, rvec, tvec, false, cv::SOLVEPNP_ITERATIVE))
+    throw CalibrationError("board pose: OpenCV's solvePnP found no pose for the corners");
+  if (rms_px) {
+    std::vector<cv::Point2f> projected;
+    cv::projectPoints(object, rvec, tvec, K, dist, projected);
+    double sum = 0.0;
+    for (std::size_t j = 0; j < n; ++j) {
+      const double e = cv::norm(projected[j] - image[j]);
+      sum += e * e;
+    }
+    *rms_px = std::sqrt(sum / static_cast<double>(n));
+  }
+  return PoseOf(rvec, tvec);
+}
+
+CornerView Reversed(const CornerView& view) {
+  CornerView r = view;
+  std::reverse(r.corners_px.begin(), r.corners_px.end());
+  return r;
+}
+
+namespace {
+
+// A pose moved by six parameters: a rotation vector (rad) applied on the left, a translation (m)
+// added.
+hw::Pose Moved(const hw::Pose& X, const Eigen::Matrix<double, 6, 1>& d) {
+  hw::Pose out = X;
+  const Eigen::Vector3d w = d.head<3>();
+  if (w.norm() > 0) out.linear() = Eigen::AngleAxisd(w.norm(), w.normalized()) * X.linear();
+  out.translation() = X.translation() + d.tail<3>();
+  return out;
+}
+
+}  // namespace
+
+HandEyeRefinement RefineHandEye(const std::vector<hw::Pose>& X_BaseFlange,
+                                const std::vector<CornerView>& views, const Checkerboard& board,
+                                const hw::CameraIntrinsics& intrinsics, const HandEyeResult& start,
+                                int max_iterations) {
+  board.Check();
+  if (X_BaseFlange.size() != views.size())
+    throw CalibrationError("hand-eye refinement: " + std::to_string(X_BaseFlange.size()) +
+                           " robot poses but " + std::to_string(views.size()) + " views");
+  const std::vector<Eigen::Vector3d> corners = board.Corners();
+  std::vector<std::pair<std::size_t, std::size_t>> used;  // (view, corner)
+  for (std::size_t v = 0; v < views.size(); ++v) {
+    if (!views[v].found) continue;
+    if (views[v].corners_px.size() != corners.size())
+      throw CalibrationError("hand-eye refinement: view " + std::to_string(v) + " has " +
+                             std::to_string(views[v].corners_px.size()) + " corners, the board " +
+                             std::to_string(corners.size()));
+    for (std::size_t c = 0; c < corners.size(); ++c) used.emplace_back(v, c);
+  }
+  if (used.size() < 12) throw CalibrationError("hand-eye refinement: no views with the board");
+  using Params = Eigen::Matrix<double, 12, 1>;
+  const auto residuals = [&](const Params& x, Eigen::VectorXd& r) {
+    const hw::Pose X_FC = Moved(start.X_FlangeCamera, x.head<6>());
+    const hw::Pose X_BB = Moved(start.X_BaseBoard, x.tail<6>());
+    r.resize(static_cast<Eigen::Index>(2 * used.size()));
+    CameraModel camera{intrinsics, hw::Pose::Identity()};
+    std::size_t last_view = views.size();
+    for (std::size_t i = 0; i < used.size(); ++i) {
+      const auto [v, c] = used[i];
+      if (v != last_view) {
+        camera.X_BaseCamera = X_BaseFlange[v] * X_FC;
+        last_view = v;
+      }
+      const std::optional<Eigen::Vector2d> px = camera.Project(X_BB * corners[c]);
+      // A corner behind the camera counts as far off (it cannot happen near a good start).
+      const Eigen::Vector2d e =
+          px ? Eigen::Vector2d(*px - views[v].corners_px[c]) : Eigen::Vector2d(1e3, 1e3);
+      r[static_cast<Eigen::Index>(2 * i)] = e.x();
+      r[static_cast<Eigen::Index>(2 * i + 1)] = e.y();
+    }
+  };
+  const auto cost = [](const Eigen::VectorXd& r) { return r.squaredNorm(); };
+
+  HandEyeRefinement out;
+  out.corners = static_cast<int>(used.size());
+  Params x = Params::Zero();
+  Eigen::VectorXd r;
+  residuals(x, r);
+  out.rms_px_before = std::sqrt(cost(r) / static_cast<double>(used.size()));
+  double lambda = 1e-3;
+  Eigen::MatrixXd J(r.size(), 12);
+  Eigen::Matrix<double, 12, 12> JtJ;
+  for (int it = 0; it < max_iterations; ++it) {
+    out.iterations = it + 1;
+    for (int j = 0; j < 12; ++j) {
+      Params xs = x;
+      const double h = 1e-7;
+      xs[j] += h;
+      Eigen::VectorXd rs;
+      residuals(xs, rs);
+      J.col(j) = (rs - r) / h;
+    }
+    JtJ = J.transpose() * J;
+    const Params g = J.transpose() * r;
+    bool improved = false;
+    for (int tries = 0; tries < 10 && !improved; ++tries) {
+      Eigen::Matrix<double, 12, 12> A = JtJ;
+      A.diagonal() *= 1.0 + lambda;
+      const Params step = A.ldlt().solve(-g);
+      Eigen::VectorXd r_new;
+      residuals(x + step, r_new);
+      if (cost(r_new) < cost(r)) {
+        const double gain = cost(r) - cost(r_new);
+        x += step;
+        r = r_new;
+        lambda = std::max(lambda / 10.0, 1e-9);
+        improved = true;
+        if (gain < 1e-10 * cost(r) || step.norm() < 1e-12) it = max_iterations;
+      } else {
+        lambda *= 10.0;
+      }
+    }
+    if (!improved) break;
+  }
+  out.X_FlangeCamera = Moved(start.X_FlangeCamera, x.head<6>());
+  out.X_BaseBoard = Moved(start.X_BaseBoard, x.tail<6>());
+  out.rms_px = std::sqrt(cost(r) / static_cast<double>(used.size()));
+  for (std::size_t i = 0; i < used.size(); ++i)
+    out.max_px = std::max(out.max_px, r.segment<2>(static_cast<Eigen::Index>(2 * i)).norm());
+  // Standard errors: the residuals' variance times the inverse normal matrix.
+  const double dof = std::max(1.0, static_cast<double>(r.size()) - 12.0);
+  const Eigen::Matrix<double, 12, 12> cov = JtJ.inverse() * (cost(r) / dof);
+  for (int i = 0; i < 3; ++i) {
+    out.angle_sd_rad = std::max(out.angle_sd_rad, std::sqrt(std::max(0.0, cov(i, i))));
+    out.position_sd_m = std::max(out.position_sd_m, std::sqrt(std::max(0.0, cov(3 + i, 3 + i))));
+  }
+  return out;
 }
 
 namespace {

@@ -26,7 +26,7 @@ SolverSizes SolverSizesFor(std::size_t pellets, const PhysicsOptions& physics);
 // mjData is then small) and sets the real ones on the model before it makes its data.
 std::string BuildCellMjcf(const hw::CellConfig& config, const std::vector<hw::Pose>& X_BasePellets,
                           const PhysicsOptions& physics, const std::filesystem::path& arm_mjcf,
-                          const SolverSizes& sizes);
+                          const SolverSizes& sizes, const CalibrationTargets& targets);
 
 // Collision categories. MuJoCo makes a contact between two geoms when (contype1 & conaffinity2)
 // or (contype2 & conaffinity1) is non-zero: each category's contype is its own bit and its

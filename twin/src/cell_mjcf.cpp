@@ -179,12 +179,69 @@ std::pair<std::string, std::string> ArmParts(const hw::CellConfig& config,
   return {default_text, bodies};
 }
 
+// The calibration targets: fixed bodies, seen (fixed group) but touching nothing.
+std::string TargetBodies(const hw::CellConfig& config, const CalibrationTargets& targets) {
+  const std::string seen = Category(0, 0, kFixedGroup) + " material=\"matte_ceramic\"";
+  std::ostringstream x;
+  int k = 0;
+  for (const CalibrationTargets::Board& b : targets.boards) {
+    const double s = b.square_m;
+    // The plate: the squares and a white margin of a square and a half round them (the
+    // detector needs the quiet border), 3 mm thick, its face at the board's z = 0.
+    const double margin = 1.5 * s;
+    const Eigen::Vector3d lo(-s - margin, -s - margin, 0.000005);
+    const Eigen::Vector3d hi(b.inner_cols * s + margin, b.inner_rows * s + margin, 0.003);
+    x << "    <body name=\"target_board_" << k << "\" " << PoseAttrs(b.X_BaseBoard) << ">\n";
+    x << Box("target_board_" + std::to_string(k) + "_plate", (lo + hi) / 2, (hi - lo) / 2,
+             "0.85 0.85 0.85 1", seen);
+    // Black squares printed on it, 10 um thick (seen at 40 deg, thicker squares' sides would
+    // widen them by a visible fraction of a pixel), their middle at the board's z = 0, the
+    // plate's face 5 um behind it (the depth buffer resolves 1 um there).
+    for (int a = -1; a < b.inner_cols; ++a) {
+      for (int c = -1; c < b.inner_rows; ++c) {
+        if (((a + c) & 1) != 0) continue;
+        x << Box("target_board_" + std::to_string(k) + "_sq_" + std::to_string(a + 1) + "_" +
+                     std::to_string(c + 1),
+                 {(a + 0.5) * s, (c + 0.5) * s, 0.0}, {s / 2, s / 2, 0.000005}, "0.03 0.03 0.03 1",
+                 seen);
+      }
+    }
+    x << "    </body>\n";
+    ++k;
+  }
+  k = 0;
+  const double floor_z = (config.boat.X_BaseBoat * Eigen::Vector3d::Zero()).z();
+  for (const CalibrationTargets::Sphere& sp : targets.spheres) {
+    const std::string name = "target_sphere_" + std::to_string(k++);
+    x << "    <body name=\"" << name << "\" pos=\"" << Vec(sp.centre_Base) << "\">\n"
+      << "      <geom name=\"" << name << "\" type=\"sphere\" size=\"" << Num(sp.radius_m)
+      << "\" rgba=\"0.8 0.8 0.8 1\" " << seen << "/>\n";
+    const double post_top = -0.8 * sp.radius_m;
+    const double post_bottom = floor_z - sp.centre_Base.z();
+    if (post_top > post_bottom) {
+      x << "      <geom name=\"" << name << "_post\" type=\"cylinder\" pos=\"0 0 "
+        << Num((post_top + post_bottom) / 2) << "\" size=\"0.003 "
+        << Num((post_top - post_bottom) / 2) << "\" rgba=\"0.3 0.3 0.3 1\" " << seen << "/>\n";
+    }
+    x << "    </body>\n";
+  }
+  k = 0;
+  for (const CalibrationTargets::Block& bl : targets.blocks) {
+    const std::string name = "target_block_" + std::to_string(k++);
+    x << "    <body name=\"" << name << "\" " << PoseAttrs(bl.X_BaseBlock) << ">\n"
+      << Box(name, Eigen::Vector3d::Zero(), bl.size_m / 2, "0.8 0.8 0.8 1", seen)
+      << "    </body>\n";
+  }
+  return x.str();
+}
+
 }  // namespace
 
 std::string BuildCellMjcf(const hw::CellConfig& config, const std::vector<hw::Pose>& X_BasePellets,
-                          const PhysicsOptions& physics, const std::filesystem::path& arm_mjcf) {
+                          const PhysicsOptions& physics, const std::filesystem::path& arm_mjcf,
+                          const CalibrationTargets& targets) {
   return internal::BuildCellMjcf(config, X_BasePellets, physics, arm_mjcf,
-                                 internal::SolverSizesFor(X_BasePellets.size(), physics));
+                                 internal::SolverSizesFor(X_BasePellets.size(), physics), targets);
 }
 
 internal::SolverSizes internal::SolverSizesFor(std::size_t pellets, const PhysicsOptions& physics) {
@@ -199,8 +256,8 @@ internal::SolverSizes internal::SolverSizesFor(std::size_t pellets, const Physic
 std::string internal::BuildCellMjcf(const hw::CellConfig& config,
                                     const std::vector<hw::Pose>& X_BasePellets,
                                     const PhysicsOptions& physics,
-                                    const std::filesystem::path& arm_mjcf,
-                                    const SolverSizes& sizes) {
+                                    const std::filesystem::path& arm_mjcf, const SolverSizes& sizes,
+                                    const CalibrationTargets& targets) {
   const hw::BoatConfig& boat = config.boat;
   const hw::PelletConfig& pellet = config.pellet;
   const hw::TubeConfig& tube = config.tube;
@@ -224,9 +281,12 @@ std::string internal::BuildCellMjcf(const hw::CellConfig& config,
     << "\"/>\n"
     // Pictures: the offscreen buffer is sized by the renderer; soft light, visible shadows. No
     // multisampling: on OSMesa it doubled the camera's frame time (88 to 160 ms at 1280 x 1024).
+    // With calibration targets 4 samples: a real lens blurs the board's edges, which the twin's
+    // unfiltered rendering would alias into steps (0.3 px rms on the corners, against 0.1 px).
     << "  <visual>\n"
     << "    <headlight ambient=\"0.25 0.25 0.25\" diffuse=\"0.3 0.3 0.3\"/>\n"
-    << "    <quality shadowsize=\"2048\" offsamples=\"0\"/>\n"
+    << "    <quality shadowsize=\"2048\" offsamples=\"" << (targets.boards.empty() ? 0 : 4)
+    << "\"/>\n"
     << "  </visual>\n"
     // Surfaces as the camera sees them (the geoms' own colours stay: they are what the laser's
     // reflectance follows): ceramic pellets matte, the boat bare sheet metal with a sheen.
@@ -337,6 +397,7 @@ std::string internal::BuildCellMjcf(const hw::CellConfig& config,
   x << "    </body>\n";
 
   x << "    " << arm_bodies << "\n";
+  x << TargetBodies(config, targets);
 
   for (std::size_t i = 0; i < n; ++i) {
     const std::string name = PelletName(static_cast<int>(i));

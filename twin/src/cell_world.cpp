@@ -91,6 +91,7 @@ struct CellWorld::Impl {
 
   hw::CellConfig config;
   PhysicsOptions physics;
+  CalibrationTargets targets;
   internal::ModelPtr model;
   internal::DataPtr data;
   std::vector<Pellet> pellets;
@@ -541,20 +542,21 @@ void CellWorld::Impl::UpdateSleep(bool check_rest) {
 }
 
 CellWorld::CellWorld(const hw::CellConfig& config, const std::vector<hw::Pose>& X_BasePellets,
-                     PhysicsOptions physics)
+                     PhysicsOptions physics, CalibrationTargets targets)
     : impl_(std::make_unique<Impl>()) {
   Impl& w = *impl_;
   w.config = config;
   w.physics = physics;
+  w.targets = std::move(targets);
   const internal::SolverSizes sizes = internal::SolverSizesFor(X_BasePellets.size(), physics);
   PhysicsOptions few_contacts = physics;
   few_contacts.contacts_per_pellet = 1;
   const internal::SolverSizes compile_sizes =
       internal::SolverSizesFor(X_BasePellets.size(), few_contacts);
-  w.model =
-      internal::LoadMjcfText(internal::BuildCellMjcf(config, X_BasePellets, physics,
-                                                     ArmModel::DefaultModelPath(), compile_sizes),
-                             "cell");
+  w.model = internal::LoadMjcfText(
+      internal::BuildCellMjcf(config, X_BasePellets, physics, ArmModel::DefaultModelPath(),
+                              compile_sizes, w.targets),
+      "cell");
   w.model->nconmax = static_cast<int>(sizes.contacts);
   w.model->njmax = static_cast<int>(sizes.rows);
   w.model->nstack = static_cast<int>(sizes.stack);
@@ -1042,7 +1044,8 @@ void CellWorld::WriteOverviewPng(const std::filesystem::path& file, int width_px
 std::string CellWorld::Mjcf() const {
   std::vector<hw::Pose> poses;
   for (int i = 0; i < PelletCount(); ++i) poses.push_back(PelletPose(i));
-  return BuildCellMjcf(impl_->config, poses, impl_->physics, ArmModel::DefaultModelPath());
+  return BuildCellMjcf(impl_->config, poses, impl_->physics, ArmModel::DefaultModelPath(),
+                       impl_->targets);
 }
 
 const mjModel* internal::WorldAccess::Model(const CellWorld& world) {

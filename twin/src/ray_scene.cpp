@@ -77,6 +77,20 @@ bool HitCylinder(const Eigen::Vector3d& o, const Eigen::Vector3d& d, double r, d
   return hit;
 }
 
+bool HitSphere(const Eigen::Vector3d& o, const Eigen::Vector3d& d, double r, double t_max,
+               double* t_hit, Eigen::Vector3d* n_local) {
+  const double c = o.squaredNorm() - r * r;
+  if (c < 0.0) return false;  // an origin inside does not see the inside
+  const double b = o.dot(d);
+  const double disc = b * b - c;
+  if (disc < 0.0) return false;
+  const double t = -b - std::sqrt(disc);
+  if (t <= kEpsilon || t > t_max) return false;
+  *t_hit = t;
+  *n_local = (o + t * d) / r;
+  return true;
+}
+
 bool HitPlane(const Eigen::Vector3d& o, const Eigen::Vector3d& d, double t_max, double* t_hit,
               Eigen::Vector3d* n_local) {
   if (d.z() >= -1e-15 || o.z() <= 0.0) return false;  // seen from above only
@@ -116,6 +130,9 @@ RayScene RayScene::FromWorld(const mjModel* m, const mjData* data, unsigned grou
         break;
       case mjGEOM_CYLINDER:
         s.shape = RaySolid::Shape::kCylinder;
+        break;
+      case mjGEOM_SPHERE:
+        s.shape = RaySolid::Shape::kSphere;
         break;
       default:
         continue;
@@ -162,6 +179,9 @@ std::optional<RayHit> RayScene::Cast(const Eigen::Vector3d& origin, const Eigen:
         break;
       case RaySolid::Shape::kCylinder:
         hit = HitCylinder(o, d, s.half_size.x(), s.half_size.z(), limit, &t, &n);
+        break;
+      case RaySolid::Shape::kSphere:
+        hit = HitSphere(o, d, s.half_size.x(), limit, &t, &n);
         break;
     }
     if (hit && t <= limit) {

@@ -1,5 +1,5 @@
-// Exact ray casts against the cell's visible solids (planes, boxes, cylinders), for the laser
-// scanner's synthetic profiles. Private to the twin.
+// Exact ray casts against the cell's visible solids (planes, boxes, cylinders, spheres), for the
+// laser scanner's synthetic profiles. Private to the twin.
 //
 // A RayScene is a snapshot of the world's geoms in one frame (the sensor's): casting many rays
 // from the same sensor pose then costs a bounding-sphere test per candidate and an exact test
@@ -19,14 +19,15 @@
 namespace binpick::twin::internal {
 
 struct RaySolid {
-  enum class Shape { kPlane, kBox, kCylinder };
+  enum class Shape { kPlane, kBox, kCylinder, kSphere };
   Shape shape = Shape::kBox;
   Eigen::Matrix3d R = Eigen::Matrix3d::Identity();  // solid frame in the scene frame
   Eigen::Vector3d centre = Eigen::Vector3d::Zero();
-  Eigen::Vector3d half_size = Eigen::Vector3d::Zero();  // box: half extents; cylinder: r, -, h/2
-  double bound_radius = 0.0;                            // 0: unbounded (planes)
-  double reflectance = 0.5;                             // diffuse, 0..1
-  int geom = -1;                                        // MuJoCo geom id
+  Eigen::Vector3d half_size =
+      Eigen::Vector3d::Zero();  // box: half extents; cylinder: r, -, h/2; sphere: r
+  double bound_radius = 0.0;    // 0: unbounded (planes)
+  double reflectance = 0.5;     // diffuse, 0..1
+  int geom = -1;                // MuJoCo geom id
 };
 
 struct RayHit {
@@ -38,8 +39,8 @@ struct RayHit {
 class RayScene {
  public:
   /// The geoms of the given groups (a bit per group) as solids in the frame X_FrameBase
-  /// (the scene's frame, seen from the world's base frame). Other geom types (spheres,
-  /// capsules, meshes) are not in the twin's cell and are skipped.
+  /// (the scene's frame, seen from the world's base frame). Other geom types (capsules,
+  /// meshes) are not in the twin's cell and are skipped.
   static RayScene FromWorld(const mjModel* model, const mjData* data, unsigned group_mask,
                             const hw::Pose& X_FrameBase);
 

@@ -94,6 +94,17 @@ IntrinsicsResult CalibrateIntrinsics(const std::vector<CornerView>& views,
                                      const Checkerboard& board, int width_px, int height_px,
                                      const IntrinsicsOptions& options = {});
 
+/// The board's pose in the camera's optical frame from its corners in one view (OpenCV's
+/// iterative solvePnP through the intrinsics and their distortion); `rms_px`, when given, gets
+/// the corners' reprojection error. Throws CalibrationError for a view without the board.
+hw::Pose BoardInCamera(const CornerView& view, const Checkerboard& board,
+                       const hw::CameraIntrinsics& intrinsics, double* rms_px = nullptr);
+
+/// The same corners counted from the opposite corner of the board: what the detector reports
+/// for a board it sees turned half a turn (a board whose two sides have corner counts of equal
+/// parity looks the same both ways round; the hand-eye needs one board frame in every view).
+CornerView Reversed(const CornerView& view);
+
 struct HandEyeOptions {
   int min_views = 5;
   // The flange's rotations between views must turn about axes at least this far apart: rotations
@@ -118,6 +129,29 @@ struct HandEyeResult {
 HandEyeResult CalibrateHandEye(const std::vector<hw::Pose>& X_BaseFlange,
                                const std::vector<hw::Pose>& X_CameraBoard,
                                const HandEyeOptions& options = {});
+
+struct HandEyeRefinement {
+  hw::Pose X_FlangeCamera;
+  hw::Pose X_BaseBoard;
+  double rms_px_before = 0.0;  // the corners' reprojection through the start
+  double rms_px = 0.0;         // ... and through the result
+  double max_px = 0.0;         // the worst corner
+  int corners = 0;
+  int iterations = 0;
+  double position_sd_m = 0.0;  // the largest standard error of X_FlangeCamera's translation
+  double angle_sd_rad = 0.0;   // and of its rotation
+};
+
+/// Refines a hand-eye result by least squares on the reprojection of every corner of every view
+/// (Levenberg-Marquardt over X_FlangeCamera and X_BaseBoard together): the closed form weighs
+/// each view's PnP pose alike, however far and oblique; the reprojection fit weighs what the
+/// image measures. The views are those given to the hand-eye, corners in Corners()' order
+/// (the board frame the same in each: see Reversed()). Throws CalibrationError for mismatched
+/// inputs.
+HandEyeRefinement RefineHandEye(const std::vector<hw::Pose>& X_BaseFlange,
+                                const std::vector<CornerView>& views, const Checkerboard& board,
+                                const hw::CameraIntrinsics& intrinsics, const HandEyeResult& start,
+                                int max_iterations = 30);
 
 /// One laser profile of a calibration sphere: its points in the scanner's frame (x along the
 /// line, z the distance; y = 0) and the flange's pose in the base when it was taken.

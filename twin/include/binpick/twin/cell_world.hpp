@@ -158,6 +158,35 @@ struct SimulationHealth {
   long stack_capacity = 0;           // nstack
 };
 
+/// Calibration targets standing still in the cell, for `binpick calibrate` on the twin: the
+/// camera and the laser see them; nothing collides with them (they stand where the robot is sent
+/// to look, not to touch).
+struct CalibrationTargets {
+  /// A printed checkerboard on a white plate (perception::Checkerboard's geometry): its frame at
+  /// the first inner corner, x along a row, y along a column, z into the plate (OpenCV's
+  /// convention: a plate lying face up has z pointing down).
+  struct Board {
+    hw::Pose X_BaseBoard = hw::Pose::Identity();
+    int inner_cols = 9;
+    int inner_rows = 6;
+    double square_m = 0.010;
+  };
+  /// A matte sphere on a thin post standing on the boat's floor (the laser's target).
+  struct Sphere {
+    Eigen::Vector3d centre_Base = Eigen::Vector3d::Zero();
+    double radius_m = 0.015;
+  };
+  /// A block with sharp edges (the time offset's target): a box of `size_m`, its centre and
+  /// orientation X_BaseBlock.
+  struct Block {
+    hw::Pose X_BaseBlock = hw::Pose::Identity();
+    Eigen::Vector3d size_m = Eigen::Vector3d(0.06, 0.06, 0.01);
+  };
+  std::vector<Board> boards;
+  std::vector<Sphere> spheres;
+  std::vector<Block> blocks;
+};
+
 namespace internal {
 struct WorldAccess;  // the twin's sensors read the MuJoCo model (twin/src/world_access.hpp)
 }
@@ -168,7 +197,7 @@ class CellWorld {
   /// A world with pellets at the given poses (X_BasePellet, at rest). Throws binpick::Error
   /// when MuJoCo rejects the generated model.
   CellWorld(const hw::CellConfig& config, const std::vector<hw::Pose>& X_BasePellets,
-            PhysicsOptions physics = {});
+            PhysicsOptions physics = {}, CalibrationTargets targets = {});
   ~CellWorld();
   CellWorld(CellWorld&&) noexcept;
   CellWorld& operator=(CellWorld&&) noexcept;
@@ -273,6 +302,7 @@ std::string TakeCollisions(CellWorld& world, std::vector<Collision>& log, std::m
 /// The MJCF text of the cell with the pellets at the given poses; the arm from arm_mjcf (which
 /// must use degrees and the xyz Euler sequence, and have a body kr5_base and a site flange).
 std::string BuildCellMjcf(const hw::CellConfig& config, const std::vector<hw::Pose>& X_BasePellets,
-                          const PhysicsOptions& physics, const std::filesystem::path& arm_mjcf);
+                          const PhysicsOptions& physics, const std::filesystem::path& arm_mjcf,
+                          const CalibrationTargets& targets = {});
 
 }  // namespace binpick::twin
