@@ -4,6 +4,7 @@ add_library(binpick_perception
   src/calibration.cpp
   src/cloud.cpp
   src/detect.cpp
+  src/fusion.cpp
   src/image.cpp
 )
 add_library(binpick::perception ALIAS binpick_perception)

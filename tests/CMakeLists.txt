@@ -13,10 +13,12 @@ add_executable(binpick_unit_tests
   hw/scancontrol_test.cpp
   control/cell_controller_test.cpp
   control/cli_test.cpp
+  control/config_edit_test.cpp
   control/grasp_planner_test.cpp
   perception/calibration_test.cpp
   perception/cloud_test.cpp
   perception/detect_test.cpp
+  perception/fusion_test.cpp
   perception/image_test.cpp
 )
 target_link_libraries(binpick_unit_tests PRIVATE binpick::hw binpick::perception binpick::control binpick_flags
@@ -24,7 +26,8 @@ target_link_libraries(binpick_unit_tests PRIVATE binpick::hw binpick::perception
 target_compile_definitions(binpick_unit_tests PRIVATE
   BINPICK_SCENES_DIR="${BINPICK_SCENES_DIR}" BINPICK_KRL_DIR="${PROJECT_SOURCE_DIR}/krl"
   BINPICK_WITH_SCANCONTROL_SDK=$<BOOL:${BINPICK_WITH_SCANCONTROL_SDK}>)
-target_include_directories(binpick_unit_tests PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
+target_include_directories(binpick_unit_tests PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}
+                                                      ${PROJECT_SOURCE_DIR}/control/src)
 gtest_discover_tests(binpick_unit_tests DISCOVERY_TIMEOUT 60 PROPERTIES LABELS unit)
 
 # The GigE Vision camera against Aravis's fake camera on 127.0.0.1: one fake at a time (UDP 3956),
@@ -40,6 +43,7 @@ gtest_discover_tests(binpick_gige_tests DISCOVERY_TIMEOUT 60
 if(BINPICK_WITH_TWIN)
   add_executable(binpick_twin_tests
     twin/arm_model_test.cpp
+    twin/calibrate_command_test.cpp
     twin/cell_world_test.cpp
     twin/clear_test.cpp
     twin/dry_run_test.cpp

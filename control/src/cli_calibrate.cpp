@@ -81,6 +81,7 @@ struct CalibrateArgs {
   double sphere_diameter_mm = 30.0;
   std::vector<double> target_mm;  // where the target is, roughly (base frame)
   double robot_wait_s = 60.0;
+  std::vector<double> twin_target_offset_mm;  // the twin's target stands this far off --target-mm
 };
 
 std::string Fmt(const char* format, double a = 0, double b = 0, double c = 0, double d = 0) {
@@ -227,14 +228,27 @@ bool MakeRig(Rig& rig, const hw::CellConfig& cfg, const hw::CellConfig& truth, c
   if (cfg.robot.backend == hw::RobotBackend::kTwin) {
 #if BINPICK_WITH_TWIN
     rig.twin = true;
+    // Where the twin's target really stands: where it was said to, or off it (a target put
+    // somewhere else than the command was told, for tests of what is reported then).
+    Eigen::Vector3d off = Eigen::Vector3d::Zero();
+    if (!a.twin_target_offset_mm.empty()) {
+      if (a.twin_target_offset_mm.size() != 3)
+        throw Error("--twin-target-offset-mm takes three numbers: x y z");
+      off = Eigen::Vector3d(a.twin_target_offset_mm[0], a.twin_target_offset_mm[1],
+                            a.twin_target_offset_mm[2]) *
+            1e-3;
+    }
     twin::CalibrationTargets targets;
     if (needs_camera) {
-      targets.boards.push_back(
-          {t.X_BaseBoard, t.board.inner_cols, t.board.inner_rows, t.board.square_m});
+      hw::Pose X = t.X_BaseBoard;
+      X.translation() += off;
+      targets.boards.push_back({X, t.board.inner_cols, t.board.inner_rows, t.board.square_m});
     } else if (kind == Kind::kScanner) {
-      targets.spheres.push_back({t.sphere_centre, t.sphere_radius_m});
+      targets.spheres.push_back({t.sphere_centre + off, t.sphere_radius_m});
     } else {
-      targets.blocks.push_back({t.X_BaseBlock, t.block_size_m});
+      hw::Pose X = t.X_BaseBlock;
+      X.translation() += off;
+      targets.blocks.push_back({X, t.block_size_m});
     }
     rig.world = std::make_unique<twin::CellWorld>(truth, std::vector<hw::Pose>{},
                                                   twin::PhysicsOptions{}, targets);
@@ -758,9 +772,9 @@ Outcome SolveHandEye(const RecordedViews& v, const hw::CellConfig& cfg,
           closed.max_position_residual_m * 1e3, hw::RadToDeg(closed.max_angle_residual_rad),
           r.rms_px_before));
   o.lines.push_back(Fmt("refined on the corners: reprojection %.3f px rms (worst %.3f px) over "
-                        "%g corners; standard errors %.4f mm",
-                        r.rms_px, r.max_px, r.corners, r.position_sd_m * 1e3) +
-                    Fmt(", %.4f deg", hw::RadToDeg(r.angle_sd_rad)));
+                        "%g corners; standard errors %.2f um",
+                        r.rms_px, r.max_px, r.corners, r.position_sd_m * 1e6) +
+                    Fmt(", %.5f deg", hw::RadToDeg(r.angle_sd_rad)));
   o.json = {{"X_FlangeCamera", PoseJson(r.X_FlangeCamera)},
             {"X_FlangeCamera_closed_form", PoseJson(closed.X_FlangeCamera)},
             {"X_BaseBoard", PoseJson(r.X_BaseBoard)},
@@ -845,11 +859,11 @@ Outcome SolveScanner(const RecordedSweeps& s, const hw::CellConfig& cfg,
   const Eigen::Vector3d c = r.sphere_centre_Base * 1e3;
   o.lines.push_back("X_FlangeScanner: " + hw::FormatKuka(hw::ToKuka(r.X_FlangeScanner)));
   o.lines.push_back(
-      Fmt("sphere fit: rms %.4f mm over %g points (%g in the first pass)", r.rms_m * 1e3, r.points,
-          first_points) +
+      Fmt("sphere fit: rms %.4f mm over %.0f points (%.0f in the first pass)", r.rms_m * 1e3,
+          r.points, first_points) +
       Fmt(" from %g profiles; centre at %.2f", static_cast<double>(profiles.size()), c.x()) +
       Fmt(" %.2f %.2f mm", c.y(), c.z()));
-  o.lines.push_back(Fmt("standard errors %.4f mm, %.4f deg", r.position_sd_m * 1e3,
+  o.lines.push_back(Fmt("standard errors %.3f um, %.5f deg", r.position_sd_m * 1e6,
                         hw::RadToDeg(r.angle_sd_rad)));
   o.json = {{"X_FlangeScanner", PoseJson(r.X_FlangeScanner)},
             {"sphere_centre_mm", {c.x(), c.y(), c.z()}},
@@ -1008,6 +1022,10 @@ void AddCalibrateCommand(CLI::App& app, CliContext& ctx) {
     c->add_option("--target-mm", a->target_mm,
                   "where the target stands, roughly, base frame (mm): the board's centre, the "
                   "sphere's centre or the block's centre")
+        ->expected(3);
+    c->add_option("--twin-target-offset-mm", a->twin_target_offset_mm,
+                  "on the twin: its target stands this far from where --target-mm says (mm), "
+                  "as when it was put somewhere else")
         ->expected(3);
     c->add_option("--robot-wait-s", a->robot_wait_s, "how long the KUKA controller has to connect")
         ->capture_default_str();

@@ -99,8 +99,9 @@ CornerView FindCheckerboard(const std::vector<std::uint8_t>& pixels, int width, 
   const cv::Mat image(height, width, CV_8UC1, const_cast<std::uint8_t*>(pixels.data()));
   std::vector<cv::Point2f> corners;
   const cv::Size pattern(board.inner_cols, board.inner_rows);
-  if (!cv::findChessboardCorners(image, pattern, corners,
-                                 cv::CALIB_CB_ADAPTIVE_THRESH | cv::CALIB_CB_NORMALIZE_IMAGE)) {
+  if (!cv::findChessboardCorners(
+          image, pattern, corners,
+          cv::CALIB_CB_ADAPTIVE_THRESH | cv::CALIB_CB_NORMALIZE_IMAGE | cv::CALIB_CB_FAST_CHECK)) {
     view.why_not = "no " + std::to_string(board.inner_cols) + " x " +
                    std::to_string(board.inner_rows) + " checkerboard in the image";
     return view;

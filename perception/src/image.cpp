@@ -123,12 +123,16 @@ std::optional<Eigen::Vector2d> CameraModel::Project(const Eigen::Vector3d& p_Bas
   return Eigen::Vector2d(out[0].x, out[0].y);
 }
 
-std::optional<Eigen::Vector3d> CameraModel::OnPlane(const Eigen::Vector2d& px,
-                                                    double plane_z_m) const {
+Eigen::Vector3d CameraModel::Ray(const Eigen::Vector2d& px) const {
   std::vector<cv::Point2d> in{{px.x(), px.y()}};
   std::vector<cv::Point2d> out;
   cv::undistortPoints(in, out, CameraMatrix(intrinsics), Distortion(intrinsics));
-  const Eigen::Vector3d ray = X_BaseCamera.linear() * Eigen::Vector3d(out[0].x, out[0].y, 1.0);
+  return (X_BaseCamera.linear() * Eigen::Vector3d(out[0].x, out[0].y, 1.0)).normalized();
+}
+
+std::optional<Eigen::Vector3d> CameraModel::OnPlane(const Eigen::Vector2d& px,
+                                                    double plane_z_m) const {
+  const Eigen::Vector3d ray = Ray(px);
   const Eigen::Vector3d o = X_BaseCamera.translation();
   if (std::abs(ray.z()) < 1e-9) return std::nullopt;
   const double t = (plane_z_m - o.z()) / ray.z();

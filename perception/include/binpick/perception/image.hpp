@@ -27,6 +27,9 @@ struct CameraModel {
   /// Where the ray through a pixel meets the horizontal plane z = plane_z_m (base frame); nullopt
   /// when it does not (the ray parallel to it or pointing away).
   std::optional<Eigen::Vector3d> OnPlane(const Eigen::Vector2d& px, double plane_z_m) const;
+  /// The unit direction, in the base frame, of the ray through a pixel (from the camera's
+  /// centre, X_BaseCamera's translation).
+  Eigen::Vector3d Ray(const Eigen::Vector2d& px) const;
   /// Metres per pixel at a distance along the view, roughly (for sizes and tolerances).
   double PixelSizeAt(double depth_m) const { return depth_m / intrinsics.fx_px; }
 };
