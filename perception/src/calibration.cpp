@@ -106,7 +106,18 @@ CornerView FindCheckerboard(const std::vector<std::uint8_t>& pixels, int width, 
                    std::to_string(board.inner_rows) + " checkerboard in the image";
     return view;
   }
-  cv::cornerSubPix(image, corners, cv::Size(5, 5), cv::Size(-1, -1),
+  // The refinement's window: as large as the squares allow (a quarter of the closest corners'
+  // spacing each way), for the most pixels on each corner's edges.
+  double spacing = 1e9;
+  for (int r = 0; r < board.inner_rows; ++r) {
+    for (int c = 0; c + 1 < board.inner_cols; ++c) {
+      const cv::Point2f d = corners[static_cast<std::size_t>(r * board.inner_cols + c + 1)] -
+                            corners[static_cast<std::size_t>(r * board.inner_cols + c)];
+      spacing = std::min(spacing, static_cast<double>(std::hypot(d.x, d.y)));
+    }
+  }
+  const int half = std::clamp(static_cast<int>(spacing / 4), 3, 12);
+  cv::cornerSubPix(image, corners, cv::Size(half, half), cv::Size(-1, -1),
                    cv::TermCriteria(cv::TermCriteria::EPS + cv::TermCriteria::COUNT, 50, 1e-3));
   view.found = true;
   for (const cv::Point2f& p : corners) view.corners_px.emplace_back(p.x, p.y);

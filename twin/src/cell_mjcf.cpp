@@ -182,6 +182,7 @@ std::pair<std::string, std::string> ArmParts(const hw::CellConfig& config,
 // The calibration targets: fixed bodies, seen (fixed group) but touching nothing.
 std::string TargetBodies(const hw::CellConfig& config, const CalibrationTargets& targets) {
   const std::string seen = Category(0, 0, kFixedGroup) + " material=\"matte_ceramic\"";
+  const std::string printed = Category(0, 0, kFixedGroup) + " material=\"board_print\"";
   std::ostringstream x;
   int k = 0;
   for (const CalibrationTargets::Board& b : targets.boards) {
@@ -193,7 +194,7 @@ std::string TargetBodies(const hw::CellConfig& config, const CalibrationTargets&
     const Eigen::Vector3d hi(b.inner_cols * s + margin, b.inner_rows * s + margin, 0.003);
     x << "    <body name=\"target_board_" << k << "\" " << PoseAttrs(b.X_BaseBoard) << ">\n";
     x << Box("target_board_" + std::to_string(k) + "_plate", (lo + hi) / 2, (hi - lo) / 2,
-             "0.85 0.85 0.85 1", seen);
+             "0.6 0.6 0.6 1", printed);
     // Black squares printed on it, 10 um thick (seen at 40 deg, thicker squares' sides would
     // widen them by a visible fraction of a pixel), their middle at the board's z = 0, the
     // plate's face 5 um behind it (the depth buffer resolves 1 um there).
@@ -293,6 +294,9 @@ std::string internal::BuildCellMjcf(const hw::CellConfig& config,
     << "  <asset>\n"
     << "    <material name=\"matte_ceramic\" specular=\"0.03\" shininess=\"0.05\"/>\n"
     << "    <material name=\"sheet_metal\" specular=\"0.6\" shininess=\"0.35\"/>\n"
+    // A calibration board lit evenly (as a diffusely lit or backlit board is): under the cell's
+    // two lamps its shading biased the corners' refinement, the principal point by 1 to 1.5 px.
+    << "    <material name=\"board_print\" specular=\"0\" shininess=\"0\" emission=\"1\"/>\n"
     << "  </asset>\n"
     << "  <default>\n"
     << "    <geom solref=\"" << Num(physics.contact_time_constant_s) << " 1\" friction=\""
