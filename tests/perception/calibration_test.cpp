@@ -262,6 +262,50 @@ TEST(HandEye, TheCameraOnTheFlangeIsFoundWithinTheTolerances) {
   EXPECT_LT(r.max_position_residual_m, 1e-3);
 }
 
+// The refinement on the corners: the views' corners projected through the true camera with
+// 0.15 px of noise; the closed form from each view's solvePnP, then the least-squares fit.
+TEST(HandEye, TheReprojectionFitRefinesTheClosedFormAndFindsTheBoardFromEitherEnd) {
+  std::vector<Eigen::Vector3d> axes;
+  for (int i = 0; i < 12; ++i)
+    axes.push_back(Eigen::Vector3d(i % 3 == 0, i % 3 == 1, i % 3 == 2).normalized());
+  const HandEyeViews v = Views(axes, 0.0, 0.0, 5);
+  std::mt19937_64 rng(9);
+  std::vector<CornerView> corners;
+  std::vector<hw::Pose> pnp;
+  for (std::size_t i = 0; i < axes.size(); ++i) {
+    // The board's frame as the base: the camera's pose in it.
+    const hw::Pose X_BoardCamera = kBoardInBase.inverse() * v.X_BaseFlange[i] * kTrueFlangeCamera;
+    const CornerView c = View(X_BoardCamera, 0.15, rng);
+    corners.push_back(c);
+    double rms = 0.0;
+    pnp.push_back(BoardInCamera(c, kBoard, TrueCamera(), &rms));
+    EXPECT_LT(rms, 0.5);
+  }
+  const HandEyeResult closed = CalibrateHandEye(v.X_BaseFlange, pnp);
+  const HandEyeRefinement r = RefineHandEye(v.X_BaseFlange, corners, kBoard, TrueCamera(), closed);
+  const auto off = [](const hw::Pose& X) {
+    const hw::Pose e = kTrueFlangeCamera.inverse() * X;
+    return std::make_pair(e.translation().norm(), Eigen::AngleAxisd(e.linear()).angle());
+  };
+  const auto [p0, a0] = off(closed.X_FlangeCamera);
+  const auto [p1, a1] = off(r.X_FlangeCamera);
+  std::printf(
+      "closed form %.4f mm, %.5f deg; refined %.4f mm, %.5f deg; reprojection %.3f -> "
+      "%.3f px\n",
+      p0 * 1e3, a0 * 180 / M_PI, p1 * 1e3, a1 * 180 / M_PI, r.rms_px_before, r.rms_px);
+  EXPECT_LT(p1, 0.1e-3);
+  EXPECT_LT(a1, 0.02 * M_PI / 180);
+  EXPECT_LE(r.rms_px, r.rms_px_before + 1e-9);
+  EXPECT_NEAR(r.rms_px, 0.15 * std::sqrt(2.0), 0.05);  // the noise, and no more
+  EXPECT_LT((r.X_BaseBoard.translation() - kBoardInBase.translation()).norm(), 0.1e-3);
+  EXPECT_GT(r.position_sd_m, 0.0);
+  // A view counted from the other end is a board turned half a turn about its normal.
+  const hw::Pose turned = BoardInCamera(Reversed(corners[0]), kBoard, TrueCamera());
+  const Eigen::Matrix3d half = pnp[0].linear().transpose() * turned.linear();
+  EXPECT_NEAR(Eigen::AngleAxisd(half).angle(), M_PI, 1e-3);
+  EXPECT_NEAR(std::abs(Eigen::AngleAxisd(half).axis().z()), 1.0, 1e-3);
+}
+
 TEST(HandEye, RotationsAllAboutOneAxisAreDegenerate) {
   const HandEyeViews v = Views(std::vector<Eigen::Vector3d>(8, Eigen::Vector3d::UnitZ()), 0, 0, 1);
   try {
