@@ -826,6 +826,53 @@ std::vector<perception::SphereProfile> SpherePoints(const RecordedSweeps& s,
   return out;
 }
 
+// The sphere's centre from its points placed through the configured mount: a Gauss-Newton fit
+// of the centre (the radius known) to the points within a band of its surface, the band
+// narrowing from 15 to 2 mm. Throws CalibrationError when too few points are near it.
+Eigen::Vector3d SphereCentre(const RecordedSweeps& s, const hw::CellConfig& cfg,
+                             Eigen::Vector3d centre, double radius) {
+  const hw::Timestamp offset =
+      std::chrono::duration_cast<hw::Timestamp>(cfg.calibration.scanner_time_offset);
+  std::vector<Eigen::Vector3d> all;
+  for (const hw::Profile& p : s.profiles) {
+    const std::optional<hw::Pose> X_BF = s.X_BaseFlange.TryAt(p.stamp - offset);
+    if (!X_BF) continue;
+    const hw::Pose X_BS = *X_BF * cfg.calibration.X_FlangeScanner;
+    for (std::size_t k = 0; k < p.points.size(); k += 4) {  // a quarter is plenty here
+      const hw::ProfilePoint& q = p.points[k];
+      if (!std::isfinite(q.z_m) || q.z_m <= 0) continue;
+      const Eigen::Vector3d b = X_BS * Eigen::Vector3d(q.x_m, 0.0, q.z_m);
+      if ((b - centre).norm() < radius + 0.02) all.push_back(b);
+    }
+  }
+  for (const double band : {0.015, 0.006, 0.002}) {
+    for (int it = 0; it < 10; ++it) {
+      Eigen::Matrix3d JtJ = Eigen::Matrix3d::Zero();
+      Eigen::Vector3d Jtr = Eigen::Vector3d::Zero();
+      int n = 0;
+      for (const Eigen::Vector3d& b : all) {
+        const Eigen::Vector3d d = b - centre;
+        const double dist = d.norm();
+        if (dist < 1e-9 || std::abs(dist - radius) > band) continue;
+        if (b.z() < centre.z() - 0.5 * radius) continue;  // the post
+        const Eigen::Vector3d j = -d / dist;              // d(dist)/d(centre)
+        JtJ += j * j.transpose();
+        Jtr += j * (dist - radius);
+        ++n;
+      }
+      if (n < 100)
+        throw perception::CalibrationError(
+            Fmt("scanner calibration: %g points within %.0f mm of a sphere of that size where it "
+                "should stand: is it there (--target-mm), and the mount near the configured one?",
+                n, band * 1e3));
+      const Eigen::Vector3d step = JtJ.ldlt().solve(-Jtr);
+      centre += step;
+      if (step.norm() < 1e-7) break;
+    }
+  }
+  return centre;
+}
+
 Outcome SolveScanner(const RecordedSweeps& s, const hw::CellConfig& cfg,
                      const std::optional<hw::CellConfig>& truth) {
   Eigen::Vector3d centre;
@@ -838,8 +885,10 @@ Outcome SolveScanner(const RecordedSweeps& s, const hw::CellConfig& cfg,
   } catch (const nlohmann::json::exception& e) {
     throw Error("sweeps.json: sphere: " + std::string(e.what()));
   }
-  // The planned centre is where the sphere is roughly; a fit through the nominal mount first
-  // (a wide band), then with the result (a narrow one).
+  // The planned centre is where the sphere is, roughly (on the cell, where the operator said):
+  // the centre found first through the nominal mount, in narrowing bands; then the mount fitted
+  // (a 6 mm band), then again with the result (a narrow one).
+  centre = SphereCentre(s, cfg, centre, radius);
   std::vector<perception::SphereProfile> profiles =
       SpherePoints(s, cfg, cfg.calibration.X_FlangeScanner, centre, radius, 0.006);
   perception::ScannerExtrinsicsResult r =
