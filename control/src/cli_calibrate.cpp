@@ -438,16 +438,20 @@ RecordedViews LoadViews(const std::filesystem::path& dir, std::ostream& err) {
     throw Error(file.string() + ": board: " + e.what());
   }
   v.board.Check();
-  const auto& list = j.contains("views") ? j["views"] : nlohmann::json::array();
+  if (!j.contains("views") || !j["views"].is_array())
+    throw Error(file.string() + ": views: expected a list of views");
+  const nlohmann::json& list = j["views"];
   for (std::size_t k = 0; k < list.size(); ++k) {
     const std::string where = file.string() + ": views[" + std::to_string(k) + "]";
     std::string name;
+    nlohmann::json pose;
     try {
       name = list[k].at("image").get<std::string>();
+      pose = list[k].at("X_BaseFlange");
     } catch (const nlohmann::json::exception& e) {
       throw Error(where + ": " + e.what());
     }
-    const hw::Pose X = PoseFromJson(list[k].at("X_BaseFlange"), where + ".X_BaseFlange");
+    const hw::Pose X = PoseFromJson(pose, where + ".X_BaseFlange");
     const hw::Image image = ReadGreyPng(dir / name);
     if (v.width == 0) {
       v.width = image.width;
@@ -973,13 +977,37 @@ int Calibrate(CliContext& ctx, Kind kind, const CalibrateArgs& a) {
   std::optional<hw::CellConfig> truth;
   const bool on_twin = a.from.empty() && cfg.robot.backend == hw::RobotBackend::kTwin;
   if (!a.twin_truth.empty()) {
+    if (a.from.empty() && !on_twin) {
+      ctx.err << "binpick calibrate: --twin-truth is for the twin, and " << cfg.source.string()
+              << " selects the cell's robot (" << hw::ToString(cfg.robot.backend) << ")\n";
+      return kExitUsage;
+    }
     truth = hw::LoadCellConfig(a.twin_truth);
   } else if (on_twin) {
     truth = cfg;
   }
+  // The new configuration's name, known before the robot moves: a given one must not exist; the
+  // default is the first of cell.calibrated.yaml, cell.calibrated-2.yaml, ... that does not.
+  const std::filesystem::path dir_planned =
+      !a.from.empty() ? std::filesystem::path(a.from)
+      : a.out.empty() ? std::filesystem::path(std::string("out/calibrate/") + NameOf(kind))
+                      : std::filesystem::path(a.out);
+  std::filesystem::path written;
+  if (!a.write.empty()) {
+    written = a.write;
+    if (std::filesystem::exists(written)) {
+      ctx.err << "binpick calibrate: '" << written.string()
+              << "' exists already: a configuration is never overwritten; name a new file\n";
+      return kExitFailure;
+    }
+  } else {
+    written = dir_planned / "cell.calibrated.yaml";
+    for (int k = 2; std::filesystem::exists(written); ++k)
+      written = dir_planned / ("cell.calibrated-" + std::to_string(k) + ".yaml");
+  }
   std::filesystem::path dir;
   if (a.from.empty()) {
-    dir = PrepareOutputFolder(a.out.empty() ? std::string("out/calibrate/") + NameOf(kind) : a.out);
+    dir = PrepareOutputFolder(dir_planned.string());
     const Targets targets = MakeTargets(cfg, a, kind);
     Rig rig;
     if (!MakeRig(rig, cfg, truth ? *truth : cfg, targets, kind, a, ctx.err))
@@ -1019,8 +1047,6 @@ int Calibrate(CliContext& ctx, Kind kind, const CalibrateArgs& a) {
   // The new configuration: the given one's text with the results set in it.
   std::string text = ReadText(cfg.source);
   for (const auto& [path, value] : o.edits) text = SetYamlValue(text, path, value);
-  const std::filesystem::path written =
-      a.write.empty() ? dir / "cell.calibrated.yaml" : std::filesystem::path(a.write);
   hw::ParseCellConfig(text, written.string());  // what is written must load
   WriteNewFile(written, text);
   nlohmann::json report = o.json;

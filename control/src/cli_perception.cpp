@@ -322,12 +322,9 @@ int EvalPerception(CliContext& ctx, const EvalOptions& o) {
     const double latency_ms =
         std::chrono::duration<double, std::milli>(truth_cfg.calibration.scanner_time_offset)
             .count();
-    const TwinScan scan = RunTwinScan(truth_cfg, world, {latency_ms, pile.seed}, nullptr);
-    // The cloud as perception assembles it: with the calibration it believes.
-    const perception::Cloud cloud =
-        o.twin_truth.empty() ? scan.sweep.cloud
-                             : perception::AssembleCloud(scan.sweep.profiles, scan.sweep.poses,
-                                                         cfg.calibration, scan.sweep.windows);
+    // The twin as built; the PC plans the lanes and assembles the cloud with what it believes.
+    const TwinScan scan = RunTwinScan(truth_cfg, world, {latency_ms, pile.seed, &cfg}, nullptr);
+    const perception::Cloud& cloud = scan.sweep.cloud;
     const perception::DetectResult r = perception::Detect(cloud, cfg.boat, cfg.pellet);
     latencies_ms.push_back(r.latency_s * 1e3);
     const auto fuse0 = std::chrono::steady_clock::now();
@@ -338,6 +335,7 @@ int EvalPerception(CliContext& ctx, const EvalOptions& o) {
     fusion_ms.push_back(
         std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - fuse0)
             .count());
+    fusion_total.complete += fs.complete;
     fusion_total.circles += fs.circles;
     fusion_total.lines += fs.lines;
     fusion_total.no_edge += fs.no_edge;
@@ -352,7 +350,8 @@ int EvalPerception(CliContext& ctx, const EvalOptions& o) {
                  {"pellets", pile.pellets},
                  {"latency_ms", r.latency_s * 1e3},
                  {"fusion",
-                  {{"circles", fs.circles},
+                  {{"complete", fs.complete},
+                   {"circles", fs.circles},
                    {"lines", fs.lines},
                    {"no_edge", fs.no_edge},
                    {"too_far", fs.too_far},
@@ -387,6 +386,7 @@ int EvalPerception(CliContext& ctx, const EvalOptions& o) {
       {"with_fusion", ScoreJson(with)},
       {"fusion_outcomes",
        {{"detections", fusion_total.detections},
+        {"complete", fusion_total.complete},
         {"refined_by_circle", fusion_total.circles},
         {"refined_by_line", fusion_total.lines},
         {"no_edge", fusion_total.no_edge},
@@ -448,13 +448,13 @@ int EvalPerception(CliContext& ctx, const EvalOptions& o) {
                   Percentile(a.position_errors_mm, 0.95), Percentile(b.position_errors_mm, 0.95));
     ctx.out << row;
   }
-  char tail[200];
+  char tail[260];
   std::snprintf(tail, sizeof tail,
-                "  fusion refined %d of %d detections (%d by an end circle, %d by a base edge; %d "
-                "without an edge, %d too far)\n",
-                fusion_total.circles + fusion_total.lines, fusion_total.detections,
-                fusion_total.circles, fusion_total.lines, fusion_total.no_edge,
-                fusion_total.too_far);
+                "  fusion: of %d detections %d were whole (kept), %d refined (%d by an end circle, "
+                "%d by a base edge), %d without an edge, %d too far, %d not in the image\n",
+                fusion_total.detections, fusion_total.complete,
+                fusion_total.circles + fusion_total.lines, fusion_total.circles, fusion_total.lines,
+                fusion_total.no_edge, fusion_total.too_far, fusion_total.not_tried);
   ctx.out << tail << "wrote " << (out / "eval_perception.json").string() << "\n";
   return kExitOk;
 }

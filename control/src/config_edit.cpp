@@ -41,9 +41,30 @@ Line Parse(const std::string& text, int number) {
   const std::size_t colon = text.find(':', i);
   if (colon == std::string::npos) return l;
   if (colon + 1 < text.size() && text[colon + 1] != ' ') return l;
-  l.key = text.substr(i, colon - i);
+  // "key :" and quoted keys name the same key.
+  std::string key = text.substr(i, colon - i);
+  while (!key.empty() && key.back() == ' ') key.pop_back();
+  if (key.size() >= 2 && (key.front() == '"' || key.front() == '\'') && key.back() == key.front())
+    key = key.substr(1, key.size() - 2);
+  l.key = key;
   l.colon = colon;
   return l;
+}
+
+// Where the comment of a line starts (the " #" outside quotes after `from`), or npos.
+std::size_t CommentStart(const std::string& text, std::size_t from) {
+  char quote = 0;
+  for (std::size_t i = from; i < text.size(); ++i) {
+    const char c = text[i];
+    if (quote) {
+      if (c == quote) quote = 0;
+    } else if (c == '"' || c == '\'') {
+      quote = c;
+    } else if (c == '#' && i > 0 && (text[i - 1] == ' ' || text[i - 1] == '\t')) {
+      return i - 1;
+    }
+  }
+  return std::string::npos;
 }
 
 bool IsContent(const Line& l) {
@@ -53,9 +74,8 @@ bool IsContent(const Line& l) {
 
 // The comment at the end of a key's line ("  # ..."), or "".
 std::string TrailingComment(const Line& l) {
-  const std::size_t hash = l.text.find(" #", l.colon);
+  const std::size_t hash = CommentStart(l.text, l.colon);
   if (hash == std::string::npos) return "";
-  // Keep the column the comment started at, when the new value is not longer.
   return l.text.substr(hash);
 }
 
@@ -75,7 +95,10 @@ int Find(const std::vector<Line>& lines, const std::vector<std::string>& keys, s
     std::size_t last = i + 1;
     for (; e < lines.size(); ++e) {
       if (!IsContent(lines[e])) continue;
-      if (lines[e].indent <= l.indent) break;
+      // A block sequence may sit at the key's own indentation ("key:" then "- item").
+      const bool item = lines[e].indent == l.indent &&
+                        lines[e].text.compare(static_cast<std::size_t>(l.indent), 1, "-") == 0;
+      if (lines[e].indent <= l.indent && !item) break;
       last = e + 1;
     }
     *end = last;
@@ -88,6 +111,22 @@ int Find(const std::vector<Line>& lines, const std::vector<std::string>& keys, s
 
 std::string SetYamlValue(const std::string& text, const std::string& path,
                          const std::string& value) {
+  // A byte-order mark and Windows line ends are kept as they were, and edited without.
+  const std::string bom = "\xEF\xBB\xBF";
+  if (text.compare(0, bom.size(), bom) == 0)
+    return bom + SetYamlValue(text.substr(bom.size()), path, value);
+  if (text.find("\r\n") != std::string::npos) {
+    std::string plain;
+    for (std::size_t i = 0; i < text.size(); ++i)
+      if (!(text[i] == '\r' && i + 1 < text.size() && text[i + 1] == '\n')) plain += text[i];
+    const std::string edited = SetYamlValue(plain, path, value);
+    std::string crlf;
+    for (const char c : edited) {
+      if (c == '\n') crlf += '\r';
+      crlf += c;
+    }
+    return crlf;
+  }
   std::vector<Line> lines;
   {
     std::istringstream in(text);
@@ -105,7 +144,7 @@ std::string SetYamlValue(const std::string& text, const std::string& path,
     std::string head = l.text.substr(0, l.colon + 1) + " " + value;
     if (!comment.empty()) {
       // Line the comment up where it was, or one space further when the value is longer.
-      const std::size_t column = l.text.find(" #", l.colon);
+      const std::size_t column = CommentStart(l.text, l.colon);
       if (head.size() < column) head.append(column - head.size(), ' ');
       comment = comment.substr(comment.find('#') - 1);
     }
@@ -173,7 +212,7 @@ std::string RecordYaml(const std::vector<std::pair<std::string, double>>& values
   std::string out = "{";
   for (const auto& [key, v] : values) {
     char text[40];
-    std::snprintf(text, sizeof text, "%.6g", v);
+    std::snprintf(text, sizeof text, "%.10g", v);
     out += (out.size() > 1 ? ", " : "") + key + ": " + text;
   }
   return out + "}";

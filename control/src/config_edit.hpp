@@ -14,7 +14,8 @@ namespace binpick::control::internal {
 /// "12.5", "[1, 2]", "{xyz_mm: [0, 0, 1], abc_deg: [0, 0, 0]}") in the block-style YAML `text`.
 /// A key that is there keeps its line's comment and indentation; its old value, on its line or in
 /// the block under it, is replaced. A missing key is added at the end of its parent mapping
-/// (parents made as needed). Throws binpick::Error naming the line when the text is not block
+/// (parents made as needed). Windows line ends and a byte-order mark are kept. Throws
+/// binpick::Error naming the line when the text is not block
 /// YAML the edit understands (a tab in the indentation, a parent that holds a value).
 std::string SetYamlValue(const std::string& text, const std::string& path,
                          const std::string& value);
@@ -27,7 +28,7 @@ void WriteNewFile(const std::filesystem::path& file, const std::string& text);
 std::string PoseYaml(double x_mm, double y_mm, double z_mm, double a_deg, double b_deg,
                      double c_deg);
 
-/// "{key: value, ...}" of numbers (shortest text that reads back within 1e-9 relative).
+/// "{key: value, ...}" of numbers, 10 significant digits (whole numbers as they are).
 std::string RecordYaml(const std::vector<std::pair<std::string, double>>& values);
 
 }  // namespace binpick::control::internal

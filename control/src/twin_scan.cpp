@@ -31,8 +31,9 @@ TwinScan RunTwinScan(const hw::CellConfig& cfg, twin::CellWorld& world, const Tw
   const std::chrono::milliseconds timeout(120000);
 
   // The image, from the camera home pose.
+  const hw::CellConfig& pc = o.believed ? *o.believed : cfg;
   const hw::CommandResult home =
-      robot.Execute(hw::CameraPoseCommand{cfg.robot.X_BaseTcp_camera_home}, timeout);
+      robot.Execute(hw::CameraPoseCommand{pc.robot.X_BaseTcp_camera_home}, timeout);
   if (!home.Ok()) throw Error("robot to the camera home pose: " + home.detail);
   scan.image = camera.Grab(std::chrono::milliseconds(2000));
   scan.X_BaseCamera = camera.X_BaseCamera();
@@ -40,9 +41,9 @@ TwinScan RunTwinScan(const hw::CellConfig& cfg, twin::CellWorld& world, const Tw
 
   // The sweep: every lane a scan command; the profiles of each lane's linear part are assembled.
   scan.scanner = scanner.Info();
-  scan.plan = DefaultBoatScan(cfg, scan.scanner);
+  scan.plan = DefaultBoatScan(pc, scan.scanner);
   scan.sweep = ScanBoat(
-      robot, scanner, cfg, scan.plan, timeout, [&](int lane, int lanes, std::size_t profiles) {
+      robot, scanner, pc, scan.plan, timeout, [&](int lane, int lanes, std::size_t profiles) {
         if (err)
           *err << "lane " << lane << "/" << lanes << " swept, " << profiles << " profiles\n"
                << std::flush;

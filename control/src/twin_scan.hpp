@@ -21,6 +21,9 @@ namespace binpick::control::internal {
 struct TwinScanOptions {
   double latency_ms = 0.0;  // the twin scanner's clock ahead of the pose clock
   std::uint64_t seed = 1;   // of the sensors' noise
+  // What the PC believes (its calibration plans the lanes and assembles the cloud), when the
+  // twin is built from another configuration (the cell as built); null: the twin's own.
+  const hw::CellConfig* believed = nullptr;
 };
 
 struct TwinScan {
@@ -31,7 +34,8 @@ struct TwinScan {
   hw::ScannerInfo scanner;
 };
 
-/// Runs the scan on `world` (a simulated robot, camera and scanner made for it); progress lines
+/// Runs the scan on `world` (a simulated robot, camera and scanner made for it from cfg, the twin
+/// as built; the lanes and the cloud from options.believed when given); progress lines
 /// go to `err` when it is not null. Throws binpick::Error when the robot cannot do it.
 TwinScan RunTwinScan(const hw::CellConfig& cfg, twin::CellWorld& world,
                      const TwinScanOptions& options, std::ostream* err);

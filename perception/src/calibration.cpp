@@ -109,11 +109,19 @@ CornerView FindCheckerboard(const std::vector<std::uint8_t>& pixels, int width, 
   // The refinement's window: as large as the squares allow (a quarter of the closest corners'
   // spacing each way), for the most pixels on each corner's edges.
   double spacing = 1e9;
+  const auto at = [&](int r, int c) {
+    return corners[static_cast<std::size_t>(r * board.inner_cols + c)];
+  };
   for (int r = 0; r < board.inner_rows; ++r) {
-    for (int c = 0; c + 1 < board.inner_cols; ++c) {
-      const cv::Point2f d = corners[static_cast<std::size_t>(r * board.inner_cols + c + 1)] -
-                            corners[static_cast<std::size_t>(r * board.inner_cols + c)];
-      spacing = std::min(spacing, static_cast<double>(std::hypot(d.x, d.y)));
+    for (int c = 0; c < board.inner_cols; ++c) {
+      if (c + 1 < board.inner_cols) {
+        const cv::Point2f d = at(r, c + 1) - at(r, c);
+        spacing = std::min(spacing, static_cast<double>(std::hypot(d.x, d.y)));
+      }
+      if (r + 1 < board.inner_rows) {
+        const cv::Point2f d = at(r + 1, c) - at(r, c);
+        spacing = std::min(spacing, static_cast<double>(std::hypot(d.x, d.y)));
+      }
     }
   }
   const int half = std::clamp(static_cast<int>(spacing / 4), 3, 12);
@@ -404,7 +412,9 @@ HandEyeRefinement RefineHandEye(const std::vector<hw::Pose>& X_BaseFlange,
                              std::to_string(corners.size()));
     for (std::size_t c = 0; c < corners.size(); ++c) used.emplace_back(v, c);
   }
-  if (used.size() < 12) throw CalibrationError("hand-eye refinement: no views with the board");
+  if (used.size() < 12)
+    throw CalibrationError("hand-eye refinement: " + std::to_string(used.size()) +
+                           " corners seen; the fit of 12 parameters needs more views of the board");
   using Params = Eigen::Matrix<double, 12, 1>;
   const auto residuals = [&](const Params& x, Eigen::VectorXd& r) {
     const hw::Pose X_FC = Moved(start.X_FlangeCamera, x.head<6>());

@@ -225,6 +225,11 @@ DetectResult Fuse(const DetectResult& scan, const hw::Image& image, const Camera
     FusionOutcome outcome = FusionOutcome::kNotTried;
     const Eigen::Vector3d a = d.axis_Base.normalized();
     const double w3 = std::clamp(d.coverage, 0.0, 1.0);
+    if (w3 >= 1.0) {
+      ++st.complete;
+      if (outcomes) (*outcomes)[i] = FusionOutcome::kComplete;
+      continue;
+    }
     const std::optional<Eigen::Vector2d> p_centre = camera.Project(d.centre_Base);
     const std::optional<cv::Rect> box =
         ProjectedBox(d, camera, pellet, o.margin_px, image.width, image.height);

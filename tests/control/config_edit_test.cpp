@@ -92,6 +92,29 @@ TEST(ConfigEdit, TheDefaultConfigurationEditedStillLoadsWithTheNewValues) {
   }
 }
 
+TEST(ConfigEdit, WindowsLineEndsQuotedKeysQuotedHashesAndBlockListsAreHandled) {
+  const std::string text =
+      "\xEF\xBB\xBF"
+      "cell:\r\n"
+      "  name: \"cell #2\"   # the name\r\n"
+      "camera:\r\n"
+      "  \"intrinsics\" :\r\n"
+      "    distortion:\r\n"
+      "    - 0\r\n"
+      "    - 0\r\n"
+      "    fx_px: 1800\r\n";
+  std::string out = SetYamlValue(text, "camera.intrinsics.distortion", "[-0.06, 0.04, 0, 0, 0]");
+  out = SetYamlValue(out, "cell.name", "\"cell #3\"");
+  EXPECT_EQ(out,
+            "\xEF\xBB\xBF"
+            "cell:\r\n"
+            "  name: \"cell #3\"   # the name\r\n"
+            "camera:\r\n"
+            "  \"intrinsics\" :\r\n"
+            "    distortion: [-0.06, 0.04, 0, 0, 0]\r\n"
+            "    fx_px: 1800\r\n");
+}
+
 TEST(ConfigEdit, AParentHoldingAValueIsAnErrorNamingItsLine) {
   try {
     SetYamlValue(kText, "boat.wall_height_mm.inner", "1");

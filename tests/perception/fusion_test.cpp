@@ -154,8 +154,19 @@ TEST(Fusion, AWhollySeenPatchKeepsItsThreeDimensionalEstimate) {
   DetectResult scan;
   scan.detections.push_back(Detected(truth + Eigen::Vector3d(0.0005, 0, 0),
                                      Eigen::Vector3d::UnitZ(), PelletPosture::kStanding, 1.0));
-  const DetectResult fused = Fuse(scan, image, camera, Pellet());
+  std::vector<FusionOutcome> outcomes;
+  FusionStats stats;
+  DetectResult fused = Fuse(scan, image, camera, Pellet(), {}, &stats, &outcomes);
+  EXPECT_EQ(outcomes[0], FusionOutcome::kComplete);
+  EXPECT_EQ(stats.complete, 1);
   EXPECT_EQ(fused.detections[0].centre_Base, scan.detections[0].centre_Base);
+  // Nearly whole: the image's 1 % share moves it a hundredth of the way.
+  scan.detections[0].coverage = 0.99;
+  fused = Fuse(scan, image, camera, Pellet(), {}, &stats, &outcomes);
+  ASSERT_EQ(outcomes[0], FusionOutcome::kRefined);
+  const double moved = (fused.detections[0].centre_Base - scan.detections[0].centre_Base).norm();
+  EXPECT_GT(moved, 0.0);
+  EXPECT_LT(moved, 0.02 * 0.0005 + 1e-6);
 }
 
 TEST(Fusion, NoEdgesOrAWrongImageLeaveTheDetectionsAsTheyAre) {
@@ -191,7 +202,7 @@ TEST(Fusion, AnEdgeFurtherThanTheLimitIsNotBelieved) {
   o.max_shift_m = 0.0005;
   std::vector<FusionOutcome> outcomes;
   const DetectResult fused = Fuse(scan, image, camera, Pellet(), o, nullptr, &outcomes);
-  EXPECT_NE(outcomes[0], FusionOutcome::kRefined);
+  EXPECT_EQ(outcomes[0], FusionOutcome::kTooFar);
   EXPECT_EQ(fused.detections[0].centre_Base, scan.detections[0].centre_Base);
 }
 

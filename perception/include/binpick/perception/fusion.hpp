@@ -47,6 +47,7 @@ struct FusionOptions {
 
 /// What fusion did to one detection.
 enum class FusionOutcome {
+  kComplete,  // the scan's patch is whole (coverage 1): nothing for the image to weigh in
   kNotTried,  // outside the image, or too small there
   kNoEdge,    // no circle or base edge found in its region
   kTooFar,    // found, but further from the 3D estimate than max_shift_m
@@ -55,8 +56,9 @@ enum class FusionOutcome {
 
 struct FusionStats {
   int detections = 0;
-  int circles = 0;  // standing pellets refined by their end's circle
-  int lines = 0;    // lying and slanted ones refined by a base edge
+  int complete = 0;  // left as the scan found them (coverage 1)
+  int circles = 0;   // standing pellets refined by their end's circle
+  int lines = 0;     // lying and slanted ones refined by a base edge
   int no_edge = 0;
   int too_far = 0;
   int not_tried = 0;
