@@ -96,3 +96,6 @@ gripper:
 safety:                          # the TCP must stay inside this box (robot base frame)
   workspace_min_mm: [250, -700, 60]
   workspace_max_mm: [1300, 700, 1400]
+
+perception:
+  fusion: false                  # refine the scan's pellets with the camera image (README: fusion)

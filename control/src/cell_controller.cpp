@@ -1,5 +1,6 @@
 #include <algorithm>
 #include <atomic>
+#include <chrono>
 #include <cmath>
 #include <cstdio>
 
@@ -321,9 +322,26 @@ struct CellController::Impl {
   }
 
   CellEvent Perceive() {
-    const perception::DetectResult result =
+    perception::DetectResult result =
         perception::Detect(cloud, cfg.boat, cfg.pellet, options.detect);
     report.perception_s += result.latency_s;
+    std::string fused;
+    if (cfg.perception.fusion) {
+      // The reference image was taken at the camera home pose right after this scan: the same
+      // pile, seen from where home_camera says.
+      const auto t0 = std::chrono::steady_clock::now();
+      perception::FusionStats st;
+      result = perception::Fuse(result, reference, home_camera, cfg.pellet, options.fusion, &st);
+      const double fusion_s =
+          std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+      report.perception_s += fusion_s;
+      AddFusionStats(report.fusion_stats, st);
+      fused = ", fusion refined " + std::to_string(st.circles + st.lines) + " in " +
+              std::to_string(static_cast<int>(fusion_s * 1e3)) + " ms (" +
+              std::to_string(st.complete) + " whole, " + std::to_string(st.no_edge) +
+              " without an edge, " + std::to_string(st.too_far) + " too far, " +
+              std::to_string(st.not_tried) + " not in the image)";
+    }
     queue.clear();
     for (const perception::Detection& d : result.detections) queue.push_back({d, 0, false});
     report.hypotheses += static_cast<int>(queue.size());
@@ -336,7 +354,7 @@ struct CellController::Impl {
       if (observer.scanned) observer.scanned(cloud, result);
     });
     Log(std::to_string(queue.size()) + " pellets detected in " +
-        std::to_string(static_cast<int>(result.latency_s * 1e3)) + " ms" +
+        std::to_string(static_cast<int>(result.latency_s * 1e3)) + " ms" + fused +
         (queue.empty() ? ": " + result.empty_reason : ""));
     if (queue.empty()) return event::QueueEmpty{};
     return event::Done{};
@@ -525,6 +543,7 @@ struct CellController::Impl {
 
   ClearReport Run() {
     start_s = Now();
+    report.fusion = cfg.perception.fusion;
     CellState state = CellState::kHome;
     while (state != CellState::kCleared && state != CellState::kStopped) {
       if (stop_requested) {

@@ -4,10 +4,12 @@
 // the final state). Exit code 0 only when the boat is cleared with every pellet in the collector.
 #include <chrono>
 #include <cmath>
+#include <cstdint>
 #include <cstdio>
 #include <filesystem>
 #include <memory>
 #include <mutex>
+#include <optional>
 #include <ostream>
 #include <string>
 
@@ -39,10 +41,12 @@ struct ClearArgs : PileArgs {
   std::vector<double> tube_offset_mm;
   bool dry_run = false;
   double robot_wait_s = 3.0;
+  std::optional<bool> fusion;  // --fusion/--no-fusion over the configuration's perception.fusion
 };
 
 int Clear(CliContext& ctx, const ClearArgs& a) {
-  const hw::CellConfig cfg = hw::LoadCellConfig(a.config);
+  hw::CellConfig cfg = hw::LoadCellConfig(a.config);
+  if (a.fusion) cfg.perception.fusion = *a.fusion;
   if (a.dry_run) {
     return DryRun(ctx, cfg, std::chrono::milliseconds(std::lround(a.robot_wait_s * 1e3)));
   }
@@ -238,6 +242,10 @@ void AddClearCommand(CLI::App& app, CliContext& ctx) {
                    "the configured uncertainty)")
       ->expected(2)
       ->check(CLI::Range(-200.0, 200.0));
+  clear->add_flag_function(
+      "--fusion,!--no-fusion", [a](std::int64_t n) { a->fusion = n > 0; },
+      "refine each scan's pellets with the camera image, or not (default: the configuration's "
+      "perception.fusion)");
   AddDryRunOptions(*clear, a->dry_run, a->robot_wait_s);
   clear->callback(Guarded(ctx, [&ctx, a] { return Clear(ctx, *a); }));
 }

@@ -4,10 +4,12 @@
 #include <array>
 #include <chrono>
 #include <cmath>
+#include <cstdint>
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
 #include <memory>
+#include <optional>
 #include <ostream>
 #include <vector>
 
@@ -116,8 +118,8 @@ struct EvalOptions : PileArgs {
   int min_pellets = 60;
   int max_pellets = 100;
   std::string out;
-  std::string twin_truth;  // the twin as built; perception uses --config's calibration
-  bool fusion = perception::kFusionByDefault;
+  std::string twin_truth;      // the twin as built; perception uses --config's calibration
+  std::optional<bool> fusion;  // --fusion/--no-fusion; else the configuration's perception.fusion
 };
 
 double AxisErrorDeg(const Eigen::Vector3d& a, const Eigen::Vector3d& b) {
@@ -300,6 +302,7 @@ int EvalPerception(CliContext& ctx, const EvalOptions& o) {
   const hw::CellConfig cfg = hw::LoadCellConfig(o.config);
   // The twin as built (its sensors where the truth has them); perception uses cfg.
   const hw::CellConfig truth_cfg = o.twin_truth.empty() ? cfg : hw::LoadCellConfig(o.twin_truth);
+  const bool fusion = o.fusion.value_or(cfg.perception.fusion);
   const std::filesystem::path out = PrepareOutputFolder(o.out);
   const double diameter = cfg.pellet.diameter_m;
   Score without;  // the scan alone
@@ -335,17 +338,11 @@ int EvalPerception(CliContext& ctx, const EvalOptions& o) {
     fusion_ms.push_back(
         std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - fuse0)
             .count());
-    fusion_total.complete += fs.complete;
-    fusion_total.circles += fs.circles;
-    fusion_total.lines += fs.lines;
-    fusion_total.no_edge += fs.no_edge;
-    fusion_total.too_far += fs.too_far;
-    fusion_total.not_tried += fs.not_tried;
-    fusion_total.detections += fs.detections;
+    perception::AddFusionStats(fusion_total, fs);
     const std::vector<twin::PelletTruth> truth = world.Truth();
     nlohmann::json scene_without = ScoreScene(r.detections, truth, diameter, without);
     nlohmann::json scene_with = ScoreScene(fused.detections, truth, diameter, with);
-    nlohmann::json& main = o.fusion ? scene_with : scene_without;
+    nlohmann::json& main = fusion ? scene_with : scene_without;
     main.update({{"seed", pile.seed},
                  {"pellets", pile.pellets},
                  {"latency_ms", r.latency_s * 1e3},
@@ -369,7 +366,7 @@ int EvalPerception(CliContext& ctx, const EvalOptions& o) {
                   r.latency_s * 1e3);
     ctx.err << line << std::flush;
   }
-  const Score& s = o.fusion ? with : without;
+  const Score& s = fusion ? with : without;
   nlohmann::json report = {
       {"scenes", o.scenes},
       {"first_seed", o.seed},
@@ -377,7 +374,7 @@ int EvalPerception(CliContext& ctx, const EvalOptions& o) {
       {"layers", o.layers},
       {"config", cfg.source.string()},
       {"twin_truth", truth_cfg.source.string()},
-      {"fusion", o.fusion},
+      {"fusion", fusion},
       {"latency_ms",
        {{"median", Percentile(latencies_ms, 0.5)}, {"p95", Percentile(latencies_ms, 0.95)}}},
       {"fusion_latency_ms",
@@ -412,7 +409,7 @@ int EvalPerception(CliContext& ctx, const EvalOptions& o) {
                 "  latency              median %.1f ms, p95 %.1f ms (fusion: median %.1f ms)\n",
                 o.scenes, static_cast<unsigned long long>(o.seed),
                 static_cast<unsigned long long>(o.seed + static_cast<std::uint64_t>(o.scenes) - 1),
-                o.min_pellets, o.max_pellets, o.layers, o.fusion ? "on" : "off", 100 * s.Recall(),
+                o.min_pellets, o.max_pellets, o.layers, fusion ? "on" : "off", 100 * s.Recall(),
                 s.found, s.half_visible, 100 * s.Precision(), s.correct, s.detections,
                 Percentile(s.position_errors_mm, 0.5), Percentile(s.position_errors_mm, 0.95),
                 Percentile(s.axis_errors_deg, 0.5), Percentile(s.axis_errors_deg, 0.95),
@@ -500,10 +497,11 @@ void AddPerceptionCommands(CLI::App& app, CliContext& ctx) {
   eval->add_option("--twin-truth", e->twin_truth,
                    "the twin as built (its sensors' mounts, lens and clock); perception uses "
                    "--config's calibration (default: the twin is --config)");
-  eval->add_flag("--fusion,!--no-fusion", e->fusion,
-                 "fuse the scan's detections with the camera's image (the ablation table shows "
-                 "both either way)")
-      ->capture_default_str();
+  eval->add_flag_function(
+      "--fusion,!--no-fusion", [e](std::int64_t n) { e->fusion = n > 0; },
+      "the headline figures with the scan's detections fused with the camera's image, or not "
+      "(default: the configuration's perception.fusion; the ablation table shows both either "
+      "way)");
   eval->add_option("--out", e->out, "where eval_perception.json goes")
       ->default_val("out/eval")
       ->capture_default_str();

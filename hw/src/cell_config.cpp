@@ -184,6 +184,18 @@ class Section {
     if (CheckRange(n, key, value, range)) out = value;
   }
 
+  /// true or false (YAML's other spellings of a truth value, yes/no/on/off, are refused: a
+  /// setting that switches the cell's behaviour is written one way).
+  void Bool(const std::string& key, bool& out, bool required = false) {
+    YAML::Node n = Child(key, required);
+    if (!n) return;
+    if (IsPlainScalar(n) && (n.Scalar() == "true" || n.Scalar() == "false")) {
+      out = n.Scalar() == "true";
+    } else {
+      Bad(n, key, "expected true or false, got " + Describe(n));
+    }
+  }
+
   void String(const std::string& key, std::string& out, bool required = false) {
     YAML::Node n = Child(key, required);
     if (!n) return;
@@ -748,6 +760,9 @@ CellConfig Parse(const std::string& text, const std::string& name) {
   ReadScanner(top.Map("scanner"), cfg.scanner);
   ReadCalibration(top.Map("calibration", true), cfg.calibration);
   ReadGeometry(top, cfg);
+  Section perception = top.Map("perception");
+  perception.Bool("fusion", cfg.perception.fusion);
+  perception.Finish();
   top.Finish();
   CrossCheck(cfg, problems);
   if (!problems.Empty()) throw ConfigError(problems.Sorted());

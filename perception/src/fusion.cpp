@@ -202,6 +202,21 @@ std::optional<double> NearestOnAxis(const Eigen::Vector3d& p, const Eigen::Vecto
 
 }  // namespace
 
+void AddFusionStats(FusionStats& total, const FusionStats& one) {
+  const int refined = total.circles + total.lines;
+  const int more = one.circles + one.lines;
+  if (refined + more > 0)
+    total.mean_shift_m =
+        (total.mean_shift_m * refined + one.mean_shift_m * more) / (refined + more);
+  total.detections += one.detections;
+  total.complete += one.complete;
+  total.circles += one.circles;
+  total.lines += one.lines;
+  total.no_edge += one.no_edge;
+  total.too_far += one.too_far;
+  total.not_tried += one.not_tried;
+}
+
 DetectResult Fuse(const DetectResult& scan, const hw::Image& image, const CameraModel& camera,
                   const hw::PelletConfig& pellet, const FusionOptions& o, FusionStats* stats,
                   std::vector<FusionOutcome>* outcomes) {

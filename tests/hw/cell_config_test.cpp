@@ -174,7 +174,7 @@ colour: blue
       "test.yaml:28: tube.inner_diameter_mm: the tube's inner diameter of 11 mm leaves no "
       "clearance for a pellet of diameter 12 mm",
       "test.yaml:32: colour: unknown key (known here: boat, calibration, camera, cell, gripper, "
-      "pellet, robot, safety, scanner, tube)",
+      "pellet, perception, robot, safety, scanner, tube)",
   };
   EXPECT_EQ(ProblemsOf(text), expected);
 }
@@ -224,7 +224,7 @@ TEST(CellConfig, ValuesThatAreNotValues) {
       "test.yaml:15: camera.gain_db: has no value",
       "test.yaml:16: camera.exposure_us: expected a number, got '.nan'",
       "test.yaml:17: robot_extra: unknown key (known here: boat, calibration, camera, cell, "
-      "gripper, pellet, robot, safety, scanner, tube)",
+      "gripper, pellet, perception, robot, safety, scanner, tube)",
       "test.yaml:19: scanner.points_per_profile: expected a whole number, got '640.5'",
   };
   EXPECT_EQ(ProblemsOf(text), expected);
@@ -303,7 +303,27 @@ TEST(CellConfig, DefaultFileMatchesTheStructDefaults) {
   EXPECT_DOUBLE_EQ(f.tube.mouth_uncertainty_m, d.tube.mouth_uncertainty_m);
   EXPECT_DOUBLE_EQ(f.gripper.cup_diameter_m, d.gripper.cup_diameter_m);
   EXPECT_DOUBLE_EQ(f.gripper.rod_diameter_m, d.gripper.rod_diameter_m);
+  EXPECT_EQ(f.perception.fusion, d.perception.fusion);
   EXPECT_FALSE(ReadFile(kDefaultConfig).empty());
+}
+
+TEST(CellConfig, FusionIsSwitchedByTrueOrFalseAndNothingElse) {
+  EXPECT_FALSE(ParseCellConfig(kMinimal, "test.yaml").perception.fusion);
+  std::string text = std::string(kMinimal) + "perception:\n  fusion: true\n";
+  EXPECT_TRUE(ParseCellConfig(text, "test.yaml").perception.fusion);
+  // Line 15 is the value's.
+  EXPECT_EQ(ProblemsOf(std::string(kMinimal) + "perception:\n  fusion: yes\n"),
+            std::vector<std::string>{
+                "test.yaml:15: perception.fusion: expected true or false, got 'yes'"});
+  EXPECT_EQ(ProblemsOf(std::string(kMinimal) + "perception:\n  fusion: \"true\"\n"),
+            std::vector<std::string>{
+                "test.yaml:15: perception.fusion: expected true or false, got 'true'"});
+  const std::vector<std::string> typo =
+      ProblemsOf(std::string(kMinimal) + "perception:\n  fuson: true\n");
+  ASSERT_EQ(typo.size(), 1u);
+  EXPECT_NE(typo[0].find("perception.fuson: unknown key (did you mean 'fusion'?)"),
+            std::string::npos)
+      << typo[0];
 }
 
 TEST(CellConfig, AMistakeDoesNotCascadeIntoOtherChecks) {

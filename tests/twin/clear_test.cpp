@@ -95,10 +95,46 @@ TEST(ClearCommand, ClearsASeeded20PelletBoatWithNothingLostAndNoCollision) {
   const double sim = r["sim_time_s"].get<double>();
   const auto& t = r["time_s"];
   EXPECT_NEAR(t["scan"].get<double>() + t["motion"].get<double>(), sim, 0.05 * sim);
+  // scenes/cell.yaml leaves fusion off: nothing was weighed against the image.
+  EXPECT_FALSE(r["fusion"]["on"].get<bool>());
+  EXPECT_EQ(r["fusion"]["detections"].get<int>(), 0);
   for (const char* picture : {"first_scan_detections.png", "first_image.png", "tube_mouth.png",
                               "final_state.png", "final_overview.png"}) {
     EXPECT_TRUE(std::filesystem::exists(out / picture)) << picture;
   }
+  std::filesystem::remove_all(out);
+}
+
+TEST(ClearCommand, WithFusionOnEveryScansPelletsAreWeighedAgainstTheImageAndTheBoatCleared) {
+  const auto out = TempDir("fusion");
+  std::ostringstream o;
+  std::ostringstream e;
+  const int code = RunCli({"clear", "--pellets", "8", "--seed", "3", "--layers", "2", "--fusion",
+                           "--report", out.string()},
+                          o, e);
+  ASSERT_EQ(code, kExitOk) << o.str() << e.str();
+  std::ifstream in(out / "report.json");
+  const nlohmann::json r = nlohmann::json::parse(in);
+  EXPECT_EQ(r["pellets_in_collector"].get<int>(), 8);
+  EXPECT_EQ(r["pellets_lost"].get<int>(), 0);
+  EXPECT_EQ(r["collisions"].get<int>(), 0);
+  const nlohmann::json& f = r["fusion"];
+  EXPECT_TRUE(f["on"].get<bool>());
+  // Every hypothesis of every scan went through fusion, and each had one outcome; the camera
+  // home pose sees the whole boat.
+  EXPECT_EQ(f["detections"].get<int>(), r["hypotheses"].get<int>());
+  EXPECT_EQ(f["whole"].get<int>() + f["refined_by_circle"].get<int>() +
+                f["refined_by_line"].get<int>() + f["no_edge"].get<int>() +
+                f["too_far"].get<int>() + f["not_in_image"].get<int>(),
+            f["detections"].get<int>());
+  EXPECT_EQ(f["not_in_image"].get<int>(), 0);
+  EXPECT_GT(f["refined_by_circle"].get<int>() + f["refined_by_line"].get<int>(), 0);
+  // The image may move a pellet by at most FusionOptions::max_shift_m (1.5 mm), weighed down.
+  EXPECT_LE(f["mean_shift_mm"].get<double>(), 1.5);
+  bool logged = false;
+  for (const nlohmann::json& line : r["log"])
+    logged = logged || line.get<std::string>().find("fusion refined") != std::string::npos;
+  EXPECT_TRUE(logged);
   std::filesystem::remove_all(out);
 }
 

@@ -32,6 +32,7 @@
 #include <binpick/hw/robot.hpp>
 #include <binpick/perception/cloud.hpp>
 #include <binpick/perception/detect.hpp>
+#include <binpick/perception/fusion.hpp>
 #include <binpick/perception/image.hpp>
 
 namespace binpick::control {
@@ -93,6 +94,9 @@ struct ClearOptions {
   double large_disturbance_pellets = 3.0;
   double tube_view_height_m = 0.2;  // the camera above the mouth
   perception::DetectOptions detect;
+  /// Used when the configuration's perception.fusion is on: each scan's detections refined with
+  /// the reference image taken at the camera home pose right after the scan.
+  perception::FusionOptions fusion;
   perception::ChangeOptions change;
   GraspOptions grasp;
 };
@@ -112,11 +116,13 @@ struct ClearReport {
   int hypotheses = 0;          // over all scans
   int hypotheses_dropped = 0;  // by disturbance monitoring
   int large_disturbances = 0;
-  int placements_confirmed = 0;  // the mouth found clear after the drop
-  int robot_faults = 0;          // robot faults other than a pellet lost in transit
+  int placements_confirmed = 0;          // the mouth found clear after the drop
+  bool fusion = false;                   // perception.fusion: detections refined with the image
+  perception::FusionStats fusion_stats;  // over all scans, when fusion is on
+  int robot_faults = 0;                  // robot faults other than a pellet lost in transit
   // Time on the cell clock, s.
   double scan_s = 0.0;
-  double perception_s = 0.0;  // wall time of perception (detect), s
+  double perception_s = 0.0;  // wall time of perception (detect, and fusion when on), s
   double motion_s = 0.0;      // robot commands other than the sweeps
   // ... of which: to the camera's poses (boat and tube), picks, drops, home.
   double camera_moves_s = 0.0;

@@ -155,6 +155,13 @@ struct GripperConfig {
   double rod_diameter_m = 0.010;
 };
 
+/// How the PC finds the pellets.
+struct PerceptionConfig {
+  /// Refine the scan's detections with the camera image (perception/fusion.hpp). Off unless the
+  /// site's own ablation (eval-perception) shows it helps: on the twin it does not (README.md).
+  bool fusion = false;
+};
+
 /// The box the TCP must stay inside, in the robot base frame.
 struct SafetyEnvelope {
   Eigen::Vector3d workspace_min = Eigen::Vector3d::Zero();  // m
@@ -182,6 +189,7 @@ struct CellConfig {
   TubeConfig tube;
   GripperConfig gripper;
   SafetyEnvelope safety;
+  PerceptionConfig perception;
 };
 
 /// Loads and validates a cell configuration. Every problem in the file (syntax, unknown or

@@ -33,6 +33,8 @@ namespace binpick::perception {
 /// Whether the cell fuses by default: only if it measurably helps (eval-perception's ablation;
 /// see README.md).
 inline constexpr bool kFusionByDefault = false;
+static_assert(hw::PerceptionConfig{}.fusion == kFusionByDefault,
+              "the configuration's default (perception.fusion) is the cell's default");
 
 struct FusionOptions {
   double margin_px = 10.0;          // around the projected pellet
@@ -64,6 +66,9 @@ struct FusionStats {
   int not_tried = 0;
   double mean_shift_m = 0.0;  // over the refined ones
 };
+
+/// Adds one run's counts to a running total (the mean shift weighed by the refined counts).
+void AddFusionStats(FusionStats& total, const FusionStats& one);
 
 /// Refines the detections of a scan with the image taken of the same pile (`camera`: where it
 /// was and its calibrated intrinsics). Returns the detections in the same order, each moved (or
