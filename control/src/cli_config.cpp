@@ -22,6 +22,7 @@ void AddConfigCommands(CLI::App& app, CliContext& ctx) {
     ctx.out << "\n  robot: " << hw::ToString(cfg.robot.backend)
             << ", camera: " << hw::ToString(cfg.camera.backend)
             << ", scanner: " << hw::ToString(cfg.scanner.backend) << " " << cfg.scanner.model
+            << ", fusion: " << (cfg.perception.fusion ? "on" : "off")
             << "\n  X_FlangeTcp: " << hw::FormatKuka(hw::ToKuka(cfg.calibration.X_FlangeTcp))
             << "\n  camera home (TCP): "
             << hw::FormatKuka(hw::ToKuka(cfg.robot.X_BaseTcp_camera_home)) << "\n";
