@@ -206,5 +206,39 @@ TEST(Fusion, AnEdgeFurtherThanTheLimitIsNotBelieved) {
   EXPECT_EQ(fused.detections[0].centre_Base, scan.detections[0].centre_Base);
 }
 
+TEST(Fusion, RunningTotalsAddTheCountsAndWeighTheMeanShiftByTheRefined) {
+  FusionStats total;
+  FusionStats a;
+  a.detections = 10;
+  a.complete = 4;
+  a.circles = 1;
+  a.lines = 3;
+  a.no_edge = 2;
+  a.mean_shift_m = 0.4e-3;  // over 4 refined
+  FusionStats b;
+  b.detections = 5;
+  b.lines = 1;
+  b.too_far = 1;
+  b.not_tried = 3;
+  b.mean_shift_m = 0.9e-3;  // over 1 refined
+  AddFusionStats(total, a);
+  AddFusionStats(total, b);
+  EXPECT_EQ(total.detections, 15);
+  EXPECT_EQ(total.complete, 4);
+  EXPECT_EQ(total.circles, 1);
+  EXPECT_EQ(total.lines, 4);
+  EXPECT_EQ(total.no_edge, 2);
+  EXPECT_EQ(total.too_far, 1);
+  EXPECT_EQ(total.not_tried, 3);
+  EXPECT_NEAR(total.mean_shift_m, (4 * 0.4e-3 + 0.9e-3) / 5, 1e-12);
+  // A run that refined nothing leaves the mean as it was.
+  FusionStats none;
+  none.detections = 2;
+  none.complete = 2;
+  AddFusionStats(total, none);
+  EXPECT_NEAR(total.mean_shift_m, (4 * 0.4e-3 + 0.9e-3) / 5, 1e-12);
+  EXPECT_EQ(total.detections, 17);
+}
+
 }  // namespace
 }  // namespace binpick::perception
