@@ -90,6 +90,8 @@ binpick_cli_test(config_check_missing 3 "cannot open cell configuration"
                  config check /nonexistent/cell.yaml)
 binpick_cli_test(usage_error 2 "Run with --help"
                  robot fk 1 2 3)
+binpick_cli_test(clear_fusion_flags_both 2 "give one, not both"
+                 clear --fusion --no-fusion)
 
 # Benchmarks: built with the tests, run by ci/bench (not by ctest: timings are not assertions).
 find_package(benchmark REQUIRED)

@@ -4,7 +4,6 @@
 // the final state). Exit code 0 only when the boat is cleared with every pellet in the collector.
 #include <chrono>
 #include <cmath>
-#include <cstdint>
 #include <cstdio>
 #include <filesystem>
 #include <memory>
@@ -242,10 +241,7 @@ void AddClearCommand(CLI::App& app, CliContext& ctx) {
                    "the configured uncertainty)")
       ->expected(2)
       ->check(CLI::Range(-200.0, 200.0));
-  clear->add_flag_function(
-      "--fusion,!--no-fusion", [a](std::int64_t n) { a->fusion = n > 0; },
-      "refine each scan's pellets with the camera image, or not (default: the configuration's "
-      "perception.fusion)");
+  AddFusionFlags(*clear, a->fusion, "refine each scan's pellets with the camera image, or not");
   AddDryRunOptions(*clear, a->dry_run, a->robot_wait_s);
   clear->callback(Guarded(ctx, [&ctx, a] { return Clear(ctx, *a); }));
 }

@@ -8,6 +8,7 @@
 #include <cctype>
 #include <chrono>
 #include <cmath>
+#include <cstdint>
 #include <cstdio>
 #include <filesystem>
 #include <memory>
@@ -374,6 +375,17 @@ int DryRun(CliContext& ctx, const hw::CellConfig& cfg, std::chrono::milliseconds
   return kExitUnreachable;
 }
 
+void AddFusionFlags(CLI::App& command, std::optional<bool>& fusion, const std::string& what) {
+  // CLI11 passes the flags' count, the negated one counting -1: both given add up to 0.
+  command.add_flag_function(
+      "--fusion,!--no-fusion",
+      [&fusion](std::int64_t n) {
+        if (n == 0) throw CLI::ValidationError("--fusion/--no-fusion", "give one, not both");
+        fusion = n > 0;
+      },
+      what + " (default: the configuration's perception.fusion)");
+}
+
 void AddDryRunOptions(CLI::App& clear, bool& dry_run, double& robot_wait_s) {
   clear.add_flag("--dry-run", dry_run,
                  "connect to and check every device of --config without moving the robot; list "
@@ -395,6 +407,7 @@ void AddDeviceCommands(CLI::App& app, CliContext& ctx) {
     bool dry_run = false;
     double robot_wait_s = 3.0;
     std::string report = "out/clear";
+    std::optional<bool> fusion;
   };
   auto dry = std::make_shared<DryRunArgs>();
   CLI::App* clear = app.add_subcommand(
@@ -405,8 +418,10 @@ void AddDeviceCommands(CLI::App& app, CliContext& ctx) {
   AddDryRunOptions(*clear, dry->dry_run, dry->robot_wait_s);
   clear->add_option("--report", dry->report, "output folder for report.json and the pictures")
       ->capture_default_str();
+  AddFusionFlags(*clear, dry->fusion, "refine each scan's pellets with the camera image, or not");
   clear->callback(Guarded(ctx, [&ctx, config, dry] {
-    const hw::CellConfig cfg = hw::LoadCellConfig(*config);
+    hw::CellConfig cfg = hw::LoadCellConfig(*config);
+    if (dry->fusion) cfg.perception.fusion = *dry->fusion;
     const auto wait = std::chrono::milliseconds(std::lround(dry->robot_wait_s * 1e3));
     return dry->dry_run ? DryRun(ctx, cfg, wait) : ClearCell(ctx, cfg, dry->report, wait);
   }));

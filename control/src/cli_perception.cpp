@@ -497,11 +497,9 @@ void AddPerceptionCommands(CLI::App& app, CliContext& ctx) {
   eval->add_option("--twin-truth", e->twin_truth,
                    "the twin as built (its sensors' mounts, lens and clock); perception uses "
                    "--config's calibration (default: the twin is --config)");
-  eval->add_flag_function(
-      "--fusion,!--no-fusion", [e](std::int64_t n) { e->fusion = n > 0; },
-      "the headline figures with the scan's detections fused with the camera's image, or not "
-      "(default: the configuration's perception.fusion; the ablation table shows both either "
-      "way)");
+  AddFusionFlags(*eval, e->fusion,
+                 "the headline figures with the scan's detections fused with the camera's image, "
+                 "or not (the ablation table shows both either way)");
   eval->add_option("--out", e->out, "where eval_perception.json goes")
       ->default_val("out/eval")
       ->capture_default_str();

@@ -6,6 +6,7 @@
 #include <functional>
 #include <iosfwd>
 #include <memory>
+#include <optional>
 #include <string>
 
 #include <CLI/CLI.hpp>
@@ -69,5 +70,9 @@ std::unique_ptr<hw::ScanControlScanner> MakeScanner(const hw::CellConfig& cfg);
 void WriteGreyPng(const hw::Image& image, const std::filesystem::path& file);
 /// `clear`'s --dry-run and --robot-wait-s, in the twin's clear and in a build without the twin.
 void AddDryRunOptions(CLI::App& clear, bool& dry_run, double& robot_wait_s);
+
+/// --fusion/--no-fusion: `fusion` set when either is given (both at once is a usage error), left
+/// empty otherwise, so the configuration's perception.fusion stands.
+void AddFusionFlags(CLI::App& command, std::optional<bool>& fusion, const std::string& what);
 
 }  // namespace binpick::control::internal

@@ -191,6 +191,8 @@ class Section {
     if (!n) return;
     if (IsPlainScalar(n) && (n.Scalar() == "true" || n.Scalar() == "false")) {
       out = n.Scalar() == "true";
+    } else if (n.IsScalar() && !IsPlainScalar(n)) {
+      Bad(n, key, "expected true or false, got the quoted text " + Describe(n) + " (no quotes)");
     } else {
       Bad(n, key, "expected true or false, got " + Describe(n));
     }

@@ -317,7 +317,8 @@ TEST(CellConfig, FusionIsSwitchedByTrueOrFalseAndNothingElse) {
                 "test.yaml:15: perception.fusion: expected true or false, got 'yes'"});
   EXPECT_EQ(ProblemsOf(std::string(kMinimal) + "perception:\n  fusion: \"true\"\n"),
             std::vector<std::string>{
-                "test.yaml:15: perception.fusion: expected true or false, got 'true'"});
+                "test.yaml:15: perception.fusion: expected true or false, got the quoted text "
+                "'true' (no quotes)"});
   const std::vector<std::string> typo =
       ProblemsOf(std::string(kMinimal) + "perception:\n  fuson: true\n");
   ASSERT_EQ(typo.size(), 1u);

@@ -6,6 +6,8 @@
 #include <fstream>
 #include <iterator>
 #include <sstream>
+#include <string>
+#include <vector>
 
 #include <gtest/gtest.h>
 #include <nlohmann/json.hpp>
@@ -14,6 +16,8 @@
 #include <binpick/control/cli.hpp>
 #include <binpick/hw/cell_config.hpp>
 #include <binpick/perception/cloud.hpp>
+
+#include "test_config.hpp"
 
 namespace binpick::control {
 namespace {
@@ -212,12 +216,41 @@ TEST(EvalPerceptionCommand, ReportsTheMetricsOfREFERENCE) {
   EXPECT_LT(report["axis_error_deg"]["median"].get<double>(), 1.5);
   ASSERT_EQ(report["per_scene"].size(), 1u);
   EXPECT_EQ(report["per_scene"][0]["pellets"], 25);
+  EXPECT_FALSE(report["fusion"].get<bool>());  // scenes/cell.yaml's perception.fusion
   std::filesystem::remove_all(out);
   std::ostringstream o2;
   std::ostringstream e2;
   EXPECT_EQ(RunCli({"eval-perception", "--min-pellets", "50", "--max-pellets", "40"}, o2, e2),
             kExitUsage)
       << e2.str();
+}
+
+TEST(EvalPerceptionCommand, TheFusionFlagsStandOverTheConfiguration) {
+  const auto dir = std::filesystem::temp_directory_path() /
+                   ("binpick_eval_fusion_test_" + std::to_string(::getpid()));
+  std::filesystem::remove_all(dir);
+  const std::string on = binpick::test::WriteConfigWithFusion(dir / "fusion.yaml").string();
+  const std::string off = std::string(BINPICK_SCENES_DIR) + "/cell.yaml";
+  // What the headline figures were scored with: each config, with and without a flag.
+  const auto fused = [&](const std::string& config, const std::string& flag) {
+    std::vector<std::string> args = {
+        "eval-perception", "--scenes", "1",     "--pellets",           "5", "--layers", "1",
+        "--config",        config,     "--out", (dir / "out").string()};
+    if (!flag.empty()) args.push_back(flag);
+    std::ostringstream o;
+    std::ostringstream e;
+    EXPECT_EQ(RunCli(args, o, e), kExitOk) << e.str();
+    std::ifstream f(dir / "out" / "eval_perception.json");
+    return nlohmann::json::parse(f)["fusion"].get<bool>();
+  };
+  EXPECT_TRUE(fused(on, ""));
+  EXPECT_FALSE(fused(on, "--no-fusion"));
+  EXPECT_TRUE(fused(off, "--fusion"));
+  std::ostringstream o;
+  std::ostringstream e;
+  EXPECT_EQ(RunCli({"eval-perception", "--fusion", "--no-fusion"}, o, e), kExitUsage);
+  EXPECT_NE(e.str().find("give one, not both"), std::string::npos) << e.str();
+  std::filesystem::remove_all(dir);
 }
 
 }  // namespace
