@@ -1,3 +1,4 @@
+#include <algorithm>
 #include <array>
 #include <bit>
 #include <cmath>
@@ -222,8 +223,12 @@ std::vector<hw::Profile> ReadProfiles(const std::filesystem::path& file) {
          " points (" + std::to_string(16u + record * count) + " bytes), the file has " +
          std::to_string(size));
   }
-  std::vector<hw::Profile> profiles(count);
-  for (hw::Profile& profile : profiles) {
+  // A file whose size is not known (a pipe) is taken as it comes: memory grows with what is
+  // read, not with what the header promises.
+  std::vector<hw::Profile> profiles;
+  profiles.reserve(error ? std::min<std::uint32_t>(count, 4096u) : count);
+  for (std::uint32_t k = 0; k < count; ++k) {
+    hw::Profile& profile = profiles.emplace_back();
     std::int64_t stamp = 0;
     get(stamp, "a profile's stamp");
     profile.stamp = hw::Timestamp(stamp);

@@ -126,7 +126,11 @@ std::optional<Eigen::Vector2d> CameraModel::Project(const Eigen::Vector3d& p_Bas
 Eigen::Vector3d CameraModel::Ray(const Eigen::Vector2d& px) const {
   std::vector<cv::Point2d> in{{px.x(), px.y()}};
   std::vector<cv::Point2d> out;
-  cv::undistortPoints(in, out, CameraMatrix(intrinsics), Distortion(intrinsics));
+  // OpenCV's default stops after 5 fixed-point steps, short of the answer in the corners of a
+  // strong lens (4e-3 px there for k1 = -0.35); iterate until the point redistorts onto the pixel.
+  cv::undistortPoints(in, out, CameraMatrix(intrinsics), Distortion(intrinsics), cv::noArray(),
+                      cv::noArray(),
+                      cv::TermCriteria(cv::TermCriteria::COUNT | cv::TermCriteria::EPS, 100, 1e-6));
   return (X_BaseCamera.linear() * Eigen::Vector3d(out[0].x, out[0].y, 1.0)).normalized();
 }
 

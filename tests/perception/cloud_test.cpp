@@ -7,8 +7,10 @@
 #include <iterator>
 #include <sstream>
 #include <string>
+#include <thread>
 
 #include <gtest/gtest.h>
+#include <sys/stat.h>
 #include <unistd.h>
 
 #include <binpick/hw/cell_config.hpp>
@@ -181,6 +183,31 @@ TEST_F(ScanFiles, DamagedProfileFilesSayWhatAndWhere) {
   // Mixed point counts cannot be written as one scan.
   profiles[3].points.resize(8);
   EXPECT_THROW(WriteProfiles(profiles, dir_ / "r.bin"), Error);
+}
+
+TEST_F(ScanFiles, APipeWhoseHeaderPromisesMoreThanItHoldsEndsWithAMessage) {
+  // A pipe has no size to check the header against: the reader must not allocate what the
+  // header promises (here 4 billion profiles of 4096 points) and must stop where the data does.
+  std::vector<hw::Profile> two(2, OnePointProfile(0.1, 0.0f, 0.1f));
+  WriteProfiles(two, dir_ / "p.bin");
+  std::ifstream in(dir_ / "p.bin", std::ios::binary);
+  std::string bytes{std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>()};
+  const std::uint32_t points = 4;  // what the file's two profiles have
+  const std::uint32_t count = 0xFFFFFFFFu;
+  std::memcpy(&bytes[8], &points, sizeof points);
+  std::memcpy(&bytes[12], &count, sizeof count);
+  const std::filesystem::path fifo = dir_ / "pipe";
+  ASSERT_EQ(::mkfifo(fifo.c_str(), 0600), 0);
+  std::thread writer([&] { std::ofstream(fifo, std::ios::binary) << bytes; });
+  std::string message = "no error";
+  try {
+    ReadProfiles(fifo);
+  } catch (const Error& e) {
+    message = e.what();
+  }
+  writer.join();
+  EXPECT_NE(message.find("the file ends inside a profile's stamp"), std::string::npos) << message;
+  EXPECT_NE(message.find(fifo.string()), std::string::npos) << message;
 }
 
 // The headers CloudCompare and PCL read, and exactly the binary payload they announce.

@@ -73,6 +73,26 @@ TEST(CameraModel, APointProjectsAndComesBackThroughTheDistortion) {
   EXPECT_FALSE(camera.Project(p + Eigen::Vector3d(0, 0, 0.5)).has_value());
 }
 
+TEST(CameraModel, EveryPixelsRayProjectsBackOntoItEvenInTheCornersOfAStrongLens) {
+  // A wide lens's barrel distortion: OpenCV's default undistortion (5 fixed-point steps) is not
+  // done by the corners.
+  const hw::CellConfig cfg = Config();
+  CameraModel camera = AboveTheTube(cfg, 0.0);
+  camera.intrinsics.distortion = {-0.35, 0.15, 0.001, -0.001, 0.0};
+  const double w = camera.intrinsics.width_px - 1;
+  const double h = camera.intrinsics.height_px - 1;
+  double worst_px = 0.0;
+  for (const Eigen::Vector2d& px :
+       {Eigen::Vector2d(0, 0), Eigen::Vector2d(w, 0), Eigen::Vector2d(0, h), Eigen::Vector2d(w, h),
+        Eigen::Vector2d(w / 2, 0), Eigen::Vector2d(w / 2, h / 2)}) {
+    const Eigen::Vector3d p = camera.X_BaseCamera.translation() + 0.3 * camera.Ray(px);
+    const std::optional<Eigen::Vector2d> back = camera.Project(p);
+    ASSERT_TRUE(back.has_value());
+    worst_px = std::max(worst_px, (*back - px).norm());
+  }
+  EXPECT_LT(worst_px, 1e-3);
+}
+
 TEST(ImageChange, FindsWhereADarkDiscLeftAndWhereItWent) {
   hw::Image before = Blank(200, 160, 180);
   hw::Image after = before;
