@@ -336,11 +336,8 @@ struct CellController::Impl {
           std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
       report.perception_s += fusion_s;
       AddFusionStats(report.fusion_stats, st);
-      fused = ", fusion refined " + std::to_string(st.circles + st.lines) + " in " +
-              std::to_string(static_cast<int>(fusion_s * 1e3)) + " ms (" +
-              std::to_string(st.complete) + " whole, " + std::to_string(st.no_edge) +
-              " without an edge, " + std::to_string(st.too_far) + " too far, " +
-              std::to_string(st.not_tried) + " not in the image)";
+      fused = "; fusion in " + std::to_string(static_cast<int>(fusion_s * 1e3)) +
+              " ms: " + perception::DescribeFusion(st);
     }
     queue.clear();
     for (const perception::Detection& d : result.detections) queue.push_back({d, 0, false});

@@ -208,6 +208,13 @@ nlohmann::json KukaLinkJson(const hw::KukaRobot& robot) {
           {"answer_latency_us", {{"p50", us(l.p50)}, {"p99", us(l.p99)}, {"max", us(l.max)}}}};
 }
 
+nlohmann::json FusionStatsJson(const perception::FusionStats& s) {
+  return {{"detections", s.detections},     {"whole", s.complete},
+          {"refined_by_circle", s.circles}, {"refined_by_line", s.lines},
+          {"no_edge", s.no_edge},           {"too_far", s.too_far},
+          {"not_in_image", s.not_tried},    {"mean_shift_mm", s.mean_shift_m * 1e3}};
+}
+
 nlohmann::json ControllerReportJson(const ClearReport& r) {
   return {{"cleared", r.cleared},
           {"stop_reason", r.stop_reason},
@@ -227,15 +234,11 @@ nlohmann::json ControllerReportJson(const ClearReport& r) {
           {"hypotheses_dropped_by_disturbance", r.hypotheses_dropped},
           {"large_disturbances", r.large_disturbances},
           {"fusion",
-           {{"on", r.fusion},
-            {"detections", r.fusion_stats.detections},
-            {"whole", r.fusion_stats.complete},
-            {"refined_by_circle", r.fusion_stats.circles},
-            {"refined_by_line", r.fusion_stats.lines},
-            {"no_edge", r.fusion_stats.no_edge},
-            {"too_far", r.fusion_stats.too_far},
-            {"not_in_image", r.fusion_stats.not_tried},
-            {"mean_shift_mm", r.fusion_stats.mean_shift_m * 1e3}}},
+           [&] {
+             nlohmann::json f = FusionStatsJson(r.fusion_stats);
+             f["on"] = r.fusion;
+             return f;
+           }()},
           {"cycle_time_s_mean", r.pellets_removed > 0 ? r.total_s / r.pellets_removed : 0.0},
           {"time_s",
            {{"scan", r.scan_s},

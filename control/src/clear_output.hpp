@@ -13,6 +13,7 @@
 #include <binpick/hw/cell_config.hpp>
 #include <binpick/perception/cloud.hpp>
 #include <binpick/perception/detect.hpp>
+#include <binpick/perception/fusion.hpp>
 
 namespace binpick::hw {
 class KukaRobot;
@@ -66,5 +67,9 @@ nlohmann::json KukaLinkJson(const hw::KukaRobot& robot);
 /// The cell controller's report as report.json carries it: counts, times (s), the tube's mouth
 /// (mm), the log.
 nlohmann::json ControllerReportJson(const ClearReport& r);
+
+/// What fusion did (counts per outcome, the mean shift in mm): report.json's and
+/// eval_perception.json's "fusion" records.
+nlohmann::json FusionStatsJson(const perception::FusionStats& s);
 
 }  // namespace binpick::control::internal

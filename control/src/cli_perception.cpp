@@ -25,6 +25,7 @@
 #include <binpick/perception/image.hpp>
 #include <binpick/twin/cell_world.hpp>
 
+#include "clear_output.hpp"
 #include "commands.hpp"
 #include "twin_output.hpp"
 #include "twin_scan.hpp"
@@ -346,13 +347,7 @@ int EvalPerception(CliContext& ctx, const EvalOptions& o) {
     main.update({{"seed", pile.seed},
                  {"pellets", pile.pellets},
                  {"latency_ms", r.latency_s * 1e3},
-                 {"fusion",
-                  {{"complete", fs.complete},
-                   {"circles", fs.circles},
-                   {"lines", fs.lines},
-                   {"no_edge", fs.no_edge},
-                   {"too_far", fs.too_far},
-                   {"not_tried", fs.not_tried}}},
+                 {"fusion", FusionStatsJson(fs)},
                  {"correct_without_fusion", scene_without["correct"]},
                  {"correct_with_fusion", scene_with["correct"]}});
     per_scene.push_back(main);
@@ -381,14 +376,7 @@ int EvalPerception(CliContext& ctx, const EvalOptions& o) {
        {{"median", Percentile(fusion_ms, 0.5)}, {"p95", Percentile(fusion_ms, 0.95)}}},
       {"without_fusion", ScoreJson(without)},
       {"with_fusion", ScoreJson(with)},
-      {"fusion_outcomes",
-       {{"detections", fusion_total.detections},
-        {"complete", fusion_total.complete},
-        {"refined_by_circle", fusion_total.circles},
-        {"refined_by_line", fusion_total.lines},
-        {"no_edge", fusion_total.no_edge},
-        {"too_far", fusion_total.too_far},
-        {"not_tried", fusion_total.not_tried}}},
+      {"fusion_outcomes", FusionStatsJson(fusion_total)},
       {"definitions",
        "recall over pellets at least half visible from above; a detection is correct within "
        "0.1 x diameter and 5 deg (axis modulo the end-for-end flip); errors and class accuracy "
@@ -445,14 +433,8 @@ int EvalPerception(CliContext& ctx, const EvalOptions& o) {
                   Percentile(a.position_errors_mm, 0.95), Percentile(b.position_errors_mm, 0.95));
     ctx.out << row;
   }
-  char tail[260];
-  std::snprintf(tail, sizeof tail,
-                "  fusion: of %d detections %d were whole (kept), %d refined (%d by an end circle, "
-                "%d by a base edge), %d without an edge, %d too far, %d not in the image\n",
-                fusion_total.detections, fusion_total.complete,
-                fusion_total.circles + fusion_total.lines, fusion_total.circles, fusion_total.lines,
-                fusion_total.no_edge, fusion_total.too_far, fusion_total.not_tried);
-  ctx.out << tail << "wrote " << (out / "eval_perception.json").string() << "\n";
+  ctx.out << "  fusion: " << perception::DescribeFusion(fusion_total) << "\n"
+          << "wrote " << (out / "eval_perception.json").string() << "\n";
   return kExitOk;
 }
 

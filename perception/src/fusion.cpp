@@ -1,6 +1,8 @@
 #include <algorithm>
 #include <cmath>
+#include <cstdio>
 #include <optional>
+#include <string>
 
 #include <Eigen/Geometry>
 #include <opencv2/core.hpp>
@@ -215,6 +217,16 @@ void AddFusionStats(FusionStats& total, const FusionStats& one) {
   total.no_edge += one.no_edge;
   total.too_far += one.too_far;
   total.not_tried += one.not_tried;
+}
+
+std::string DescribeFusion(const FusionStats& s) {
+  char text[240];
+  std::snprintf(text, sizeof text,
+                "of %d detections %d were whole (kept), %d refined (%d by an end circle, %d by a "
+                "base edge), %d without an edge, %d too far, %d not in the image",
+                s.detections, s.complete, s.circles + s.lines, s.circles, s.lines, s.no_edge,
+                s.too_far, s.not_tried);
+  return text;
 }
 
 DetectResult Fuse(const DetectResult& scan, const hw::Image& image, const CameraModel& camera,

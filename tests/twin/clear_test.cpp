@@ -130,7 +130,7 @@ TEST(ClearCommand, WithFusionOnEveryScansPelletsAreWeighedAgainstTheImageAndTheB
   EXPECT_GT(f["mean_shift_mm"].get<double>(), 0.0);
   bool logged = false;
   for (const nlohmann::json& line : r["log"])
-    logged = logged || line.get<std::string>().find("fusion refined") != std::string::npos;
+    logged = logged || line.get<std::string>().find("; fusion in ") != std::string::npos;
   EXPECT_TRUE(logged);
   std::filesystem::remove_all(out);
 }

@@ -21,6 +21,7 @@
 //     max_shift_m is not believed.
 #pragma once
 
+#include <string>
 #include <vector>
 
 #include <binpick/hw/camera.hpp>
@@ -29,12 +30,6 @@
 #include <binpick/perception/image.hpp>
 
 namespace binpick::perception {
-
-/// Whether the cell fuses by default: only if it measurably helps (eval-perception's ablation;
-/// see README.md).
-inline constexpr bool kFusionByDefault = false;
-static_assert(hw::PerceptionConfig{}.fusion == kFusionByDefault,
-              "the configuration's default (perception.fusion) is the cell's default");
 
 struct FusionOptions {
   double margin_px = 10.0;          // around the projected pellet
@@ -69,6 +64,9 @@ struct FusionStats {
 
 /// Adds one run's counts to a running total (the mean shift weighed by the refined counts).
 void AddFusionStats(FusionStats& total, const FusionStats& one);
+
+/// "of N detections W were whole (kept), R refined (C by an end circle, L by a base edge), ..."
+std::string DescribeFusion(const FusionStats& stats);
 
 /// Refines the detections of a scan with the image taken of the same pile (`camera`: where it
 /// was and its calibrated intrinsics). Returns the detections in the same order, each moved (or
