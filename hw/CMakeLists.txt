@@ -36,6 +36,7 @@ add_library(binpick_krl
   src/krl_builtins.cpp
   src/krl_check.cpp
   src/krl_interpreter.cpp
+  src/krl_lexer.cpp
   src/krl_parser.cpp
 )
 add_library(binpick::krl ALIAS binpick_krl)

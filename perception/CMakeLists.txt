@@ -1,9 +1,12 @@
 # binpick::perception — profiles + poses -> cloud -> patches -> pellet hypotheses, fusion and
 # calibration math. Depends on hw; OpenCV privately (images).
 add_library(binpick_perception
-  src/calibration.cpp
+  src/camera_calibration.cpp
+  src/scanner_calibration.cpp
   src/cloud.cpp
   src/detect.cpp
+  src/height_map.cpp
+  src/pellet_fits.cpp
   src/fusion.cpp
   src/image.cpp
 )

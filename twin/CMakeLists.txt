@@ -5,8 +5,11 @@ add_library(binpick_twin
   src/arm_model.cpp
   src/cell_mjcf.cpp
   src/cell_world.cpp
+  src/cell_world_suction.cpp
+  src/cell_world_views.cpp
   src/controller_arm.cpp
   src/virtual_controller.cpp
+  src/rsi_graph.cpp
   src/motion.cpp
   src/mujoco_util.cpp
   src/offscreen_renderer.cpp
