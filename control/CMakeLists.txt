@@ -9,6 +9,7 @@ add_library(binpick_control
   src/cell_controller.cpp
   src/cell_factory.cpp
   src/clear_output.cpp
+  src/pictures.cpp
   src/config_edit.cpp
   src/device_check.cpp
   src/grasp_planner.cpp
@@ -43,6 +44,7 @@ endif()
 # (cli/twin_commands.cpp); without it, clear on the cell only (cli/cell_commands.cpp).
 add_library(binpick_cli
   cli/cli.cpp
+  cli/cli_numbers.cpp
   cli/cli_calibrate.cpp
   cli/cli_clear_cell.cpp
   cli/cli_config.cpp

@@ -11,6 +11,8 @@ add_library(binpick_hw
   src/pellet_posture.cpp
   src/pose.cpp
   src/png.cpp
+  src/picture.cpp
+  src/numbers.cpp
   src/pose_history.cpp
   src/robot.cpp
   src/rsi.cpp

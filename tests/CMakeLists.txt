@@ -8,6 +8,8 @@ add_executable(binpick_unit_tests
   hw/krl_constants_test.cpp
   hw/kuka_robot_test.cpp
   hw/png_test.cpp
+  hw/picture_test.cpp
+  hw/numbers_test.cpp
   hw/pose_history_test.cpp
   hw/pose_test.cpp
   hw/rsi_test.cpp

@@ -49,6 +49,7 @@ int RunCli(const std::vector<std::string>& args, std::ostream& out, std::ostream
   internal::AddKrlCommands(app, ctx);
   internal::AddDetectCommand(app, ctx);
   internal::AddBuildCommands(app, ctx);
+  internal::StrictNumbers(app);
 
   // CLI11 takes the arguments in reverse order.
   std::vector<std::string> reversed(args.rbegin(), args.rend());
@@ -61,7 +62,8 @@ int RunCli(const std::vector<std::string>& args, std::ostream& out, std::ostream
     out << app.help("", CLI::AppFormatMode::All);
     return kExitOk;
   } catch (const CLI::ParseError& e) {
-    err << "binpick: " << e.what() << "\n";
+    const std::string unknown = internal::UnknownSubcommand(app, args);
+    err << "binpick: " << (unknown.empty() ? std::string(e.what()) : unknown) << "\n";
     err << "Run with --help for usage.\n";
     return kExitUsage;
   }

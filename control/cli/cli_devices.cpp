@@ -29,6 +29,7 @@
 #include "cell_factory.hpp"
 #include "commands.hpp"
 #include "device_check.hpp"
+#include "pictures.hpp"
 
 namespace binpick::control::internal {
 
@@ -138,26 +139,6 @@ int CameraGrab(CliContext& ctx, const std::string& config, const std::string& ou
                 image.pixels.empty() ? 0.0 : sum / static_cast<double>(image.pixels.size()));
   ctx.out << line << stats << "\nwrote " << out << "\n";
   return kExitOk;
-}
-
-// One profile as a picture: x across, z down (the sensor looks down), 0.1 mm per pixel.
-void WriteProfilePng(const hw::Profile& p, const hw::ScannerInfo& info,
-                     const std::filesystem::path& file) {
-  const double px_m = 1e-4;
-  const double half_m = 0.5 * info.line_width_far_m * 1.1;
-  const int w = static_cast<int>(std::ceil(2 * half_m / px_m));
-  const int h = static_cast<int>(std::ceil((info.range_max_m - info.range_min_m) / px_m)) + 1;
-  hw::Image image;
-  image.width = w;
-  image.height = h;
-  image.pixels.assign(static_cast<std::size_t>(w) * h, 0);
-  for (const hw::ProfilePoint& q : p.points) {
-    if (!q.Valid()) continue;
-    const int u = static_cast<int>((q.x_m + half_m) / px_m);
-    const int v = static_cast<int>((q.z_m - info.range_min_m) / px_m);
-    if (u >= 0 && v >= 0 && u < w && v < h) image.pixels[static_cast<std::size_t>(v) * w + u] = 255;
-  }
-  hw::WriteGreyPng(image, file);
 }
 
 int ScannerGrab(CliContext& ctx, const std::string& config, const std::string& out, int profiles,

@@ -8,6 +8,7 @@
 #include <binpick/control/cli.hpp>
 #include <binpick/hw/cell_config.hpp>
 #include <binpick/hw/kr5.hpp>
+#include <binpick/hw/numbers.hpp>
 
 #include "commands.hpp"
 
@@ -52,18 +53,24 @@ std::string FormatJoints(const hw::Joints& q) {
   return text;
 }
 
-// Axis values and poses must be ordinary numbers: CLI11 would take "nan", "inf" and "1e309".
-const CLI::Validator kFinite(
-    [](std::string& text) -> std::string {
-      double value = 0;
-      const bool decimal = text.find_first_not_of("0123456789+-.eE") == std::string::npos;
-      if (!decimal || !CLI::detail::lexical_cast(text, value) || !std::isfinite(value) ||
-          std::abs(value) > 1e6) {
-        return "'" + text + "' is not a number between -1e6 and 1e6";
-      }
-      return {};
-    },
-    "NUMBER");
+// Plausible magnitudes: an axis or an orientation angle within two turns, a position within 10 m
+// of the base (the KR 5 arc reaches 1.4 m). Past them the command line refuses the number (a
+// usage error) rather than wrapping an angle round or reporting a pose unreachable.
+constexpr double kMostDeg = 720.0;
+constexpr double kMostMm = 10000.0;
+
+// X Y Z A B C: the first three in mm, the last three in deg.
+void CheckPose(const std::vector<double>& v) {
+  for (std::size_t i = 0; i < v.size(); ++i) {
+    const bool angle = i >= 3;
+    const double most = angle ? kMostDeg : kMostMm;
+    if (!(std::abs(v[i]) <= most))
+      throw CLI::ValidationError("XYZABC", std::string(1, "XYZABC"[i]) + " = " +
+                                               FormatNumber(v[i]) + (angle ? " deg" : " mm") +
+                                               " is outside -" + FormatNumber(most) + " to " +
+                                               FormatNumber(most) + (angle ? " deg" : " mm"));
+  }
+}
 
 void AddCommonOptions(CLI::App* cmd, RobotOptions& o) {
   o.config = hw::DefaultConfigPath().string();
@@ -158,7 +165,7 @@ void AddRobotCommands(CLI::App& app, CliContext& ctx) {
   fk->add_option("A1..A6", fk_options->values, "axis values in degrees")
       ->expected(6)
       ->required()
-      ->check(kFinite);
+      ->check(RealIn(-kMostDeg, kMostDeg, "deg"));
   AddCommonOptions(fk, *fk_options);
   fk->callback(Guarded(ctx, [&ctx, fk_options] { return Forward(ctx, *fk_options); }));
 
@@ -172,9 +179,13 @@ void AddRobotCommands(CLI::App& app, CliContext& ctx) {
                  "choose the solution quickest to reach from these axes A1..A6 (deg); default: "
                  "the configured home")
       ->expected(6)
-      ->check(kFinite);
+      ->check(RealIn(-kMostDeg, kMostDeg, "deg"));
   AddCommonOptions(ik, *ik_options);
-  ik->callback(Guarded(ctx, [&ctx, ik_options] { return Inverse(ctx, *ik_options); }));
+  ik->callback(
+      [ik_options, run = Guarded(ctx, [&ctx, ik_options] { return Inverse(ctx, *ik_options); })] {
+        CheckPose(ik_options->values);  // a usage error, before anything runs
+        run();
+      });
 }
 
 }  // namespace binpick::control::internal

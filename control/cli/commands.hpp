@@ -8,6 +8,7 @@
 #include <memory>
 #include <optional>
 #include <string>
+#include <vector>
 
 #include <CLI/CLI.hpp>
 
@@ -22,6 +23,17 @@ struct CliContext {
 
 /// Wraps a subcommand's body: binpick exceptions become a message on err and an exit code.
 std::function<void()> Guarded(CliContext& ctx, std::function<int()> body);
+
+/// Every numeric option of `app` and its subcommands parsed strictly (hw/numbers.hpp): no NaN or
+/// infinity, no empty text, no trailing characters, integers in their type's range, reals within
+/// +-1e9. Options with a narrower range add their own check (RealIn, CLI::Range).
+void StrictNumbers(CLI::App& app);
+/// A real number within [min, max] in `unit`, parsed strictly.
+CLI::Validator RealIn(double min, double max, const std::string& unit);
+/// After a parse error: "unknown subcommand 'X' of 'binpick robot' (did you mean 'fk'?); the
+/// subcommands are ..." when a word of `args` (in order) names no subcommand where one is
+/// required; "" otherwise.
+std::string UnknownSubcommand(const CLI::App& app, const std::vector<std::string>& args);
 
 void AddConfigCommands(CLI::App& app, CliContext& ctx);
 void AddRobotCommands(CLI::App& app, CliContext& ctx);

@@ -25,6 +25,7 @@
 #include "calibration_session.hpp"
 #include "clear_output.hpp"
 #include "config_edit.hpp"
+#include "pictures.hpp"
 
 namespace binpick::control::internal {
 
@@ -164,42 +165,7 @@ RecordedViews LoadViews(const std::filesystem::path& dir, std::ostream& err) {
   return v;
 }
 
-namespace {
-
-// A picture of the worst view kept: its corners as found (green) and where the model puts them
-// (red), the error drawn 50 times larger.
-void WriteResidualPng(const std::filesystem::path& dir, const std::string& image_name,
-                      const std::vector<Eigen::Vector2d>& found,
-                      const std::vector<Eigen::Vector2d>& model,
-                      const std::filesystem::path& file) {
-  const hw::Image grey = hw::ReadGreyPng(dir / image_name);
-  std::vector<unsigned char> rgb(static_cast<std::size_t>(grey.width) * grey.height * 3);
-  for (std::size_t i = 0; i < grey.pixels.size(); ++i)
-    rgb[3 * i] = rgb[3 * i + 1] = rgb[3 * i + 2] = grey.pixels[i] / 2;
-  const auto dot = [&](double x, double y, unsigned char r, unsigned char g) {
-    const int xi = static_cast<int>(std::lround(x)), yi = static_cast<int>(std::lround(y));
-    if (xi < 0 || yi < 0 || xi >= grey.width || yi >= grey.height) return;
-    const std::size_t i = 3 * (static_cast<std::size_t>(yi) * grey.width + xi);
-    rgb[i] = r;
-    rgb[i + 1] = g;
-    rgb[i + 2] = 0;
-  };
-  for (std::size_t k = 0; k < found.size() && k < model.size(); ++k) {
-    const Eigen::Vector2d e = (model[k] - found[k]) * 50.0;
-    const int steps = static_cast<int>(e.norm()) + 1;
-    for (int s = 0; s <= steps; ++s)
-      dot(found[k].x() + e.x() * s / steps, found[k].y() + e.y() * s / steps, 255, 40);
-    for (int d = -4; d <= 4; ++d) {
-      dot(found[k].x() + d, found[k].y(), 40, 255);
-      dot(found[k].x(), found[k].y() + d, 40, 255);
-    }
-  }
-  hw::WritePng(file, rgb, grey.width, grey.height, 3);
-}
-
 // ---- Solving ------------------------------------------------------------------------------------
-
-}  // namespace
 
 Outcome SolveCamera(const RecordedViews& v, const std::filesystem::path& dir,
                     const std::optional<hw::CellConfig>& truth) {
@@ -271,8 +237,8 @@ Outcome SolveCamera(const RecordedViews& v, const std::filesystem::path& dir,
     std::vector<Eigen::Vector2d> model;
     for (const Eigen::Vector3d& p : v.board.Corners())
       model.push_back(camera.Project(X_CB * p).value_or(Eigen::Vector2d(-1, -1)));
-    WriteResidualPng(dir, v.images[static_cast<std::size_t>(worst)], c.corners_px, model,
-                     dir / "camera_residuals.png");
+    WriteResidualPng(hw::ReadGreyPng(dir / v.images[static_cast<std::size_t>(worst)]), c.corners_px,
+                     model, dir / "camera_residuals.png");
     o.lines.push_back("picture of the worst view's residuals (x50): " +
                       (dir / "camera_residuals.png").string());
   }

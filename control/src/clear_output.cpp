@@ -10,6 +10,8 @@
 #include <binpick/hw/kuka_robot.hpp>
 #include <binpick/hw/png.hpp>
 
+#include "pictures.hpp"
+
 namespace binpick::control::internal {
 
 std::filesystem::path PrepareOutputFolder(const std::string& folder) {
@@ -32,110 +34,11 @@ void WriteText(const std::filesystem::path& file, const std::string& text) {
   if (!f) throw binpick::Error("cannot write " + file.string());
 }
 
-void WriteHeightmapPng(const perception::Cloud& cloud, const hw::BoatConfig& boat,
-                       const std::filesystem::path& file, double max_height_m) {
-  const perception::PlanView view = perception::MakePlanView(cloud, boat, 0.0005, 0.01);
-  const std::vector<float>& height = view.height_m;
-  const int w = view.width;
-  const int h = view.height;
-  std::vector<unsigned char> rgb(height.size() * 3, 0);
-  for (std::size_t i = 0; i < height.size(); ++i) {
-    if (!std::isfinite(height[i])) continue;
-    const double s = std::clamp(static_cast<double>(height[i]) / max_height_m, 0.0, 1.0);
-    // Blue - cyan - green - yellow - red.
-    const double r = std::clamp(4.0 * s - 2.0, 0.0, 1.0);
-    const double g = s < 0.75 ? std::clamp(4.0 * s, 0.0, 1.0) : std::clamp(4.0 - 4.0 * s, 0.0, 1.0);
-    const double b = std::clamp(2.0 - 4.0 * s, 0.0, 1.0);
-    rgb[3 * i] = static_cast<unsigned char>(255 * r);
-    rgb[3 * i + 1] = static_cast<unsigned char>(255 * g);
-    rgb[3 * i + 2] = static_cast<unsigned char>(255 * b);
-  }
-  hw::WritePng(file, rgb, w, h, 3);
-}
-
-// The scan's height map with each detection drawn: its axis as a line, its end as a circle,
-// coloured by class (standing red, slanted green, lying blue), and its rank as dots.
-void WriteDetectionPng(const perception::Cloud& cloud, const perception::DetectResult& r,
-                       const hw::CellConfig& cfg, const std::filesystem::path& file) {
-  const perception::PlanView view = perception::MakePlanView(cloud, cfg.boat, 0.0004, 0.0);
-  const std::vector<float>& height = view.height_m;
-  const int w = view.width;
-  const int h = view.height;
-  auto to_pixel = [&](const Eigen::Vector3d& p_Base, int* u, int* v) {
-    return view.PixelOf(p_Base, u, v);
-  };
-  std::vector<unsigned char> rgb(height.size() * 3, 0);
-  for (std::size_t i = 0; i < height.size(); ++i) {
-    if (std::isnan(height[i])) continue;
-    const auto g =
-        static_cast<unsigned char>(40 + 200 * std::clamp(height[i] / 0.045f, 0.0f, 1.0f));
-    rgb[3 * i] = rgb[3 * i + 1] = rgb[3 * i + 2] = g;
-  }
-  auto plot = [&](int u, int v, const std::array<unsigned char, 3>& c) {
-    if (u < 0 || v < 0 || u >= w || v >= h) return;
-    const std::size_t i =
-        static_cast<std::size_t>(v) * static_cast<std::size_t>(w) + static_cast<std::size_t>(u);
-    std::copy(c.begin(), c.end(), rgb.begin() + static_cast<std::ptrdiff_t>(3 * i));
-  };
-  const double radius = cfg.pellet.diameter_m / 2;
-  const double half = cfg.pellet.length_m / 2;
-  for (const perception::Detection& d : r.detections) {
-    const std::array<unsigned char, 3> colour = d.posture == perception::PelletPosture::kStanding
-                                                    ? std::array<unsigned char, 3>{255, 40, 40}
-                                                : d.posture == perception::PelletPosture::kSlanted
-                                                    ? std::array<unsigned char, 3>{40, 230, 40}
-                                                    : std::array<unsigned char, 3>{60, 120, 255};
-    // The axis, end to end.
-    for (int k = -50; k <= 50; ++k) {
-      int u = 0;
-      int v = 0;
-      if (to_pixel(d.centre_Base + (k / 50.0) * half * d.axis_Base, &u, &v)) plot(u, v, colour);
-    }
-    // The upper end's rim.
-    const Eigen::Vector3d a = d.axis_Base;
-    const Eigen::Vector3d e1 = a.unitOrthogonal();
-    const Eigen::Vector3d e2 = a.cross(e1);
-    for (int k = 0; k < 120; ++k) {
-      const double t = 2 * hw::kPi * k / 120.0;
-      int u = 0;
-      int v = 0;
-      if (to_pixel(d.centre_Base + half * a + radius * (std::cos(t) * e1 + std::sin(t) * e2), &u,
-                   &v))
-        plot(u, v, colour);
-    }
-    // The rank: that many dots beside the centre for the first five, one white dot for the rest.
-    int u0 = 0;
-    int v0 = 0;
-    if (!to_pixel(d.centre_Base, &u0, &v0)) continue;
-    const int dots = d.rank <= 5 ? d.rank : 1;
-    for (int k = 0; k < dots; ++k) {
-      for (int du = 0; du < 3; ++du)
-        for (int dv = 0; dv < 3; ++dv) plot(u0 - 4 * dots + 8 * k + du, v0 + dv, {255, 255, 255});
-    }
-  }
-  hw::WritePng(file, rgb, w, h, 3);
-}
-
 namespace {
 
 const char* const kPictures[] = {
     "first_image.png", "first_scan_detections.png", "tube_mouth.png",  "tube_last_view.png",
     "tube_change.png", "last_scan_detections.png",  "final_state.png", "final_overview.png"};
-
-// The tube's view with the located mouth drawn (white circle) over it.
-void WriteTubePng(hw::Image image, const perception::TubeMouth& m,
-                  const std::filesystem::path& file) {
-  if (m.found) {
-    for (int k = 0; k < 720; ++k) {
-      const double t = 2 * M_PI * k / 720;
-      const int u = static_cast<int>(std::lround(m.centre_px.x() + m.radius_px * std::cos(t)));
-      const int v = static_cast<int>(std::lround(m.centre_px.y() + m.radius_px * std::sin(t)));
-      if (u >= 0 && v >= 0 && u < image.width && v < image.height)
-        image.pixels[static_cast<std::size_t>(v * image.width + u)] = 255;
-    }
-  }
-  hw::WriteGreyPng(image, file);
-}
 
 }  // namespace
 

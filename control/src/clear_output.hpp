@@ -1,6 +1,6 @@
 // What the commands write, on the twin and on the cell alike: the output folder, the report's
 // controller part, and the pictures (a scan's height map, its detections, a clearing's run). The
-// one place where control/ draws a picture; hw/png.hpp writes it. Private to control/.
+// pictures are drawn in pictures.hpp. Private to control/.
 #pragma once
 
 #include <filesystem>
@@ -16,6 +16,8 @@
 #include <binpick/perception/detect.hpp>
 #include <binpick/perception/fusion.hpp>
 
+#include "pictures.hpp"
+
 namespace binpick::hw {
 class KukaRobot;
 }
@@ -27,17 +29,6 @@ std::filesystem::path PrepareOutputFolder(const std::string& folder);
 
 /// Writes text; throws binpick::Error naming the file when it cannot (disk full included).
 void WriteText(const std::filesystem::path& file, const std::string& text);
-
-/// Heights above the boat floor (max per 0.5 mm cell, up to `max_height_m`) as an RGB PNG: blue
-/// low to red high, black where the scan saw nothing. Throws binpick::Error naming the file.
-void WriteHeightmapPng(const perception::Cloud& cloud, const hw::BoatConfig& boat,
-                       const std::filesystem::path& file, double max_height_m);
-
-/// The scan's height map seen from above with each detection drawn: its axis as a line, its
-/// upper end as a circle, coloured by class (standing red, slanted green, lying blue), its rank as
-/// dots. An RGB PNG; throws binpick::Error when it cannot be written.
-void WriteDetectionPng(const perception::Cloud& cloud, const perception::DetectResult& r,
-                       const hw::CellConfig& cfg, const std::filesystem::path& file);
 
 /// The pictures of a clearing run, in its report folder: the camera's first image and the first
 /// scan with its detections, the tube's mouth found and its last view (and what changed in it when

@@ -3,6 +3,7 @@
 #include <cmath>
 #include <vector>
 
+#include <binpick/hw/picture.hpp>
 #include <binpick/hw/png.hpp>
 
 #include "cell_layout.hpp"
@@ -131,7 +132,7 @@ void CellWorld::WriteTopViewPng(const std::filesystem::path& file, double pixel_
   visible_groups.fill(1);
   visible_groups[kCollisionOnlyGroup] = 0;
   visible_groups[kRobotGroup] = 0;  // the boat, not the arm over it
-  std::vector<unsigned char> rgb(static_cast<std::size_t>(width) * height * 3, 255);
+  hw::RgbPicture picture(width, height, {255, 255, 255});
   for (int row = 0; row < height; ++row) {
     for (int col = 0; col < width; ++col) {
       // Image x to the right along boat +x, image rows downwards along boat -y: a plan view.
@@ -141,7 +142,6 @@ void CellWorld::WriteTopViewPng(const std::filesystem::path& file, double pixel_
       const mjtNum pnt[3] = {p.x(), p.y(), p.z()};
       int geom = -1;
       const double distance = mj_ray(m, d, pnt, vec, visible_groups.data(), 1, -1, &geom);
-      unsigned char* px = &rgb[(static_cast<std::size_t>(row) * width + col) * 3];
       if (distance < 0 || geom < 0) continue;  // nothing: white
       const double z = top_z - distance;       // height above the boat floor
       const double shade = std::clamp(0.35 + 0.65 * z / range_z, 0.0, 1.0);
@@ -160,12 +160,14 @@ void CellWorld::WriteTopViewPng(const std::filesystem::path& file, double pixel_
             break;
         }
       }
-      for (int k = 0; k < 3; ++k) {
-        px[k] = static_cast<unsigned char>(std::lround(255.0 * shade * colour[k]));
-      }
+      hw::Rgb px{};
+      for (int k = 0; k < 3; ++k)
+        px[static_cast<std::size_t>(k)] =
+            static_cast<std::uint8_t>(std::lround(255.0 * shade * colour[k]));
+      picture.Set(col, row, px);
     }
   }
-  hw::WritePng(file, rgb, width, height, 3);
+  picture.Write(file);
 }
 
 void CellWorld::WriteOverviewPng(const std::filesystem::path& file, int width_px,
