@@ -7,6 +7,7 @@ option(BINPICK_WARNINGS_AS_ERRORS "Treat compiler warnings as errors (on in CI)"
 set(BINPICK_SANITIZE "" CACHE STRING
     "Sanitizers to build with, comma separated (e.g. address,undefined or thread); empty for none")
 option(BINPICK_BUILD_TESTS "Build the GoogleTest suites and benchmarks" ON)
+option(BINPICK_FUZZ "Build the libFuzzer targets of tests/fuzz (clang; ci/fuzz)" OFF)
 
 if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
   set(CMAKE_BUILD_TYPE RelWithDebInfo CACHE STRING "Build type" FORCE)
@@ -35,6 +36,10 @@ if(BINPICK_SANITIZE)
                                                  -fno-omit-frame-pointer)
   target_link_options(binpick_flags INTERFACE -fsanitize=${BINPICK_SANITIZE})
 endif()
+if(BINPICK_FUZZ)
+  # Coverage for libFuzzer in every binpick library; the targets link the fuzzer's main.
+  target_compile_options(binpick_flags INTERFACE -fsanitize=fuzzer-no-link)
+endif()
 
 # ---- Dependencies (Debian 12 packages; ci/setup installs them) -------------------------------
 find_package(Eigen3 3.4 REQUIRED NO_MODULE)
@@ -61,4 +66,7 @@ add_subdirectory(control)
 if(BINPICK_BUILD_TESTS)
   enable_testing()
   add_subdirectory(tests)
+endif()
+if(BINPICK_FUZZ)
+  add_subdirectory(tests/fuzz)
 endif()

@@ -9,6 +9,7 @@ add_library(binpick_control
   src/cell_controller.cpp
   src/cell_factory.cpp
   src/clear_output.cpp
+  src/scan_folder.cpp
   src/pictures.cpp
   src/config_edit.cpp
   src/device_check.cpp

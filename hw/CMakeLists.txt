@@ -13,6 +13,7 @@ add_library(binpick_hw
   src/png.cpp
   src/picture.cpp
   src/numbers.cpp
+  src/files.cpp
   src/pose_history.cpp
   src/robot.cpp
   src/rsi.cpp

@@ -10,6 +10,7 @@ add_executable(binpick_unit_tests
   hw/png_test.cpp
   hw/picture_test.cpp
   hw/numbers_test.cpp
+  hw/files_test.cpp
   hw/pose_history_test.cpp
   hw/pose_test.cpp
   hw/rsi_test.cpp
@@ -17,6 +18,7 @@ add_executable(binpick_unit_tests
   control/cell_controller_test.cpp
   control/cli_test.cpp
   control/config_edit_test.cpp
+  control/scan_folder_test.cpp
   control/grasp_planner_test.cpp
   perception/calibration_test.cpp
   perception/cloud_test.cpp

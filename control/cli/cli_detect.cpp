@@ -15,11 +15,13 @@
 #include <binpick/control/cli.hpp>
 #include <binpick/hw/cell_config.hpp>
 #include <binpick/hw/errors.hpp>
+#include <binpick/hw/files.hpp>
 #include <binpick/perception/cloud.hpp>
 #include <binpick/perception/detect.hpp>
 
 #include "clear_output.hpp"
 #include "commands.hpp"
+#include "scan_folder.hpp"
 
 namespace binpick::control::internal {
 
@@ -51,32 +53,6 @@ nlohmann::json DetectionsJson(const perception::DetectResult& r) {
           {"empty_reason", r.empty_reason}};
 }
 
-// Reads a saved scan: profiles.bin, poses.csv and the sweep windows of scan.json.
-perception::Cloud LoadScan(const std::filesystem::path& dir, const hw::CellConfig& cfg,
-                           perception::AssemblyStats* stats, std::ostream& err) {
-  const std::vector<hw::Profile> profiles = perception::ReadProfiles(dir / "profiles.bin");
-  const hw::PoseHistory poses = perception::ReadPosesCsv(dir / "poses.csv");
-  std::vector<std::pair<hw::Timestamp, hw::Timestamp>> windows;
-  const std::filesystem::path summary_file = dir / "scan.json";
-  std::ifstream in(summary_file);
-  if (in) {
-    try {
-      const nlohmann::json summary = nlohmann::json::parse(in);
-      for (const auto& lane : summary.at("lanes")) {
-        windows.emplace_back(hw::Timestamp(lane.at("sweep_begin_ns").get<std::int64_t>()),
-                             hw::Timestamp(lane.at("sweep_end_ns").get<std::int64_t>()));
-      }
-    } catch (const nlohmann::json::exception& e) {
-      throw Error(summary_file.string() + ": " + e.what());
-    }
-  } else {
-    err << "warning: no " << summary_file.string()
-        << ": its sweep windows are unknown, so every profile is used, those taken while the "
-           "robot moved between lanes too\n";
-  }
-  return perception::AssembleCloud(profiles, poses, cfg.calibration, windows, stats);
-}
-
 struct DetectOptions {
   std::string config;
   std::string in;
@@ -85,20 +61,30 @@ struct DetectOptions {
 int Detect(CliContext& ctx, const DetectOptions& o) {
   const hw::CellConfig cfg = hw::LoadCellConfig(o.config);
   const std::filesystem::path dir(o.in);
-  perception::AssemblyStats stats;
-  const perception::Cloud cloud = LoadScan(dir, cfg, &stats, ctx.err);
-  const perception::DetectResult r = perception::Detect(cloud, cfg.boat, cfg.pellet);
-  WriteText(dir / "detections.json", DetectionsJson(r).dump(2) + "\n");
-  WriteDetectionPng(cloud, r, cfg, dir / "detections.png");
-  char line[200];
-  std::snprintf(line, sizeof line,
-                "%zu pellets detected in %.1f ms (%d regions; %zu points from %zu profiles)\n",
-                r.detections.size(), r.latency_s * 1e3, r.regions, cloud.Size(),
-                stats.profiles_used);
-  ctx.out << line;
-  if (!r.empty_reason.empty()) ctx.out << "nothing found: " << r.empty_reason << "\n";
-  ctx.out << "wrote " << (dir / "detections.json").string() << ", "
-          << (dir / "detections.png").string() << "\n";
+  if (!std::filesystem::is_directory(dir))
+    throw Error("--in " + dir.string() + ": not a folder (a binpick scan folder is wanted)");
+  // What an earlier run wrote goes first: a failure must not leave it to pass for this run's.
+  hw::OutputSet outputs(dir, {"detections.json", "detections.png"});
+  try {
+    const ScanFolder scan = LoadScanFolder(dir, cfg);
+    for (const std::string& w : scan.warnings) ctx.err << "warning: " << w << "\n";
+    const perception::DetectResult r = perception::Detect(scan.cloud, cfg.boat, cfg.pellet);
+    WriteText(outputs.Stage("detections.json"), DetectionsJson(r).dump(2) + "\n");
+    WriteDetectionPng(scan.cloud, r, cfg, outputs.Stage("detections.png"));
+    outputs.Commit();
+    char line[200];
+    std::snprintf(line, sizeof line,
+                  "%zu pellets detected in %.1f ms (%d regions; %zu points from %zu profiles)\n",
+                  r.detections.size(), r.latency_s * 1e3, r.regions, scan.cloud.Size(),
+                  scan.stats.profiles_used);
+    ctx.out << line;
+    if (r.detections.empty()) ctx.out << "the boat is empty: " << r.empty_reason << "\n";
+  } catch (const Error& e) {
+    throw Error(std::string(e.what()) + "\nnothing written to " + dir.string() +
+                " (an earlier run's detections.json and detections.png are removed)");
+  }
+  ctx.out << "wrote " << outputs.Final("detections.json").string() << ", "
+          << outputs.Final("detections.png").string() << "\n";
   return kExitOk;
 }
 

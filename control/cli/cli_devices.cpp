@@ -20,6 +20,7 @@
 #include <binpick/control/cli.hpp>
 #include <binpick/hw/cell_config.hpp>
 #include <binpick/hw/errors.hpp>
+#include <binpick/hw/files.hpp>
 #include <binpick/hw/gige_camera.hpp>
 #include <binpick/hw/kuka_robot.hpp>
 #include <binpick/hw/png.hpp>
@@ -151,8 +152,8 @@ int ScannerGrab(CliContext& ctx, const std::string& config, const std::string& o
                "scenes/site-example.yaml)\n";
     return kExitBadConfig;
   }
-  const std::filesystem::path dir(out);
-  std::filesystem::create_directories(dir);
+  // An earlier grab's files go first; this one's appear together, or not at all.
+  hw::OutputSet outputs(out, {"profiles.bin", "last_profile.png"});
   auto scanner = MakeScanner(cfg);
   scanner->Configure();
   scanner->Activate();
@@ -173,8 +174,10 @@ int ScannerGrab(CliContext& ctx, const std::string& config, const std::string& o
     ctx.err << "binpick scanner grab: no profile within " << timeout_ms << " ms\n";
     return kExitFailure;
   }
-  perception::WriteProfiles(got, dir / "profiles.bin");
-  WriteProfilePng(got.back(), info, dir / "last_profile.png");
+  perception::WriteProfiles(got, outputs.Stage("profiles.bin"));
+  WriteProfilePng(got.back(), info, outputs.Stage("last_profile.png"));
+  outputs.Commit();
+  const std::filesystem::path& dir = outputs.Folder();
   int valid = 0;
   for (const hw::ProfilePoint& q : got.back().points) valid += q.Valid();
   ctx.out << info.model << " serial " << info.serial << ": " << got.size() << " profiles ("

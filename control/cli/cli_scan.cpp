@@ -17,6 +17,7 @@
 #include <binpick/control/cli.hpp>
 #include <binpick/hw/cell_config.hpp>
 #include <binpick/hw/errors.hpp>
+#include <binpick/hw/files.hpp>
 #include <binpick/hw/png.hpp>
 #include <binpick/perception/cloud.hpp>
 #include <binpick/twin/cell_world.hpp>
@@ -39,7 +40,9 @@ struct ScanOptions : PileArgs {
 
 int Scan(CliContext& ctx, const ScanOptions& o) {
   const hw::CellConfig cfg = hw::LoadCellConfig(o.config);
-  const std::filesystem::path out = PrepareOutputFolder(o.out);
+  // Every file of a scan, written together at the end or not at all; an earlier scan's go first.
+  hw::OutputSet outputs(o.out, {"image.png", "profiles.bin", "poses.csv", "cloud.ply", "cloud.pcd",
+                                "heightmap.png", "ground_truth.json", "scan.json"});
   const auto start = std::chrono::steady_clock::now();
 
   twin::CellWorld world = MakePile(cfg, o, ctx.err);
@@ -55,14 +58,14 @@ int Scan(CliContext& ctx, const ScanOptions& o) {
   const hw::Image& image = scan.image;
   const hw::KukaPose camera_pose = hw::ToKuka(scan.X_BaseCamera);
   const int lanes = static_cast<int>(plan.size());
-  hw::WriteGreyPng(image, out / "image.png");
-  perception::WriteProfiles(profiles, out / "profiles.bin");
-  perception::WritePosesCsv(poses, out / "poses.csv");
-  perception::WritePly(cloud, out / "cloud.ply");
-  perception::WritePcd(cloud, out / "cloud.pcd");
-  WriteHeightmapPng(cloud, cfg.boat, out / "heightmap.png", 0.045);
+  hw::WriteGreyPng(image, outputs.Stage("image.png"));
+  perception::WriteProfiles(profiles, outputs.Stage("profiles.bin"));
+  perception::WritePosesCsv(poses, outputs.Stage("poses.csv"));
+  perception::WritePly(cloud, outputs.Stage("cloud.ply"));
+  perception::WritePcd(cloud, outputs.Stage("cloud.pcd"));
+  WriteHeightmapPng(cloud, cfg.boat, outputs.Stage("heightmap.png"), 0.045);
   const std::vector<twin::PelletTruth> truths = world.Truth();
-  WriteText(out / "ground_truth.json",
+  WriteText(outputs.Stage("ground_truth.json"),
             TruthJson(world, truths, cfg, o.seed, o.pellets, o.layers).dump(2) + "\n");
 
   nlohmann::json lanes_json = nlohmann::json::array();
@@ -110,7 +113,7 @@ int Scan(CliContext& ctx, const ScanOptions& o) {
        {"image.png", "profiles.bin", "poses.csv", "cloud.ply", "cloud.pcd", "heightmap.png",
         "ground_truth.json"}},
   };
-  WriteText(out / "scan.json", summary.dump(2) + "\n");
+  WriteText(outputs.Stage("scan.json"), summary.dump(2) + "\n");
 
   char line[300];
   std::snprintf(
@@ -122,7 +125,9 @@ int Scan(CliContext& ctx, const ScanOptions& o) {
       stats.profiles_used, stats.profiles_without_pose,
       static_cast<unsigned long long>(scan.sweep.lost_profiles), cloud.Size(), poses.Size(),
       world.Time(), wall_s);
-  ctx.out << line << "wrote " << (out / "image.png").string() << ", profiles.bin, poses.csv, "
+  outputs.Commit();
+  ctx.out << line << "wrote " << outputs.Final("image.png").string()
+          << ", profiles.bin, poses.csv, "
           << "cloud.ply, cloud.pcd, heightmap.png, ground_truth.json, scan.json\n";
   return kExitOk;
 }

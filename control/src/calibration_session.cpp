@@ -17,6 +17,7 @@
 #include <binpick/control/boat_scan.hpp>
 #include <binpick/hw/cell_config.hpp>
 #include <binpick/hw/errors.hpp>
+#include <binpick/hw/numbers.hpp>
 #include <binpick/hw/png.hpp>
 #include <binpick/perception/calibration.hpp>
 #include <binpick/perception/cloud.hpp>
@@ -64,6 +65,15 @@ hw::Pose PoseFromJson(const nlohmann::json& j, const std::string& where) {
     const auto xyz = j.at("xyz_mm").get<std::vector<double>>();
     const auto abc = j.at("abc_deg").get<std::vector<double>>();
     if (xyz.size() != 3 || abc.size() != 3) throw Error("xyz_mm and abc_deg take 3 numbers each");
+    for (int i = 0; i < 3; ++i) {
+      // Positions within 10 m of the base, angles within a turn either way.
+      if (!(std::abs(xyz[static_cast<std::size_t>(i)]) <= 1e4))
+        throw Error("xyz_mm[" + std::to_string(i) + "] = " +
+                    FormatNumber(xyz[static_cast<std::size_t>(i)]) + ": not within 10000 mm");
+      if (!(std::abs(abc[static_cast<std::size_t>(i)]) <= 360))
+        throw Error("abc_deg[" + std::to_string(i) + "] = " +
+                    FormatNumber(abc[static_cast<std::size_t>(i)]) + ": not within 360 deg");
+    }
     return hw::FromKuka({xyz[0], xyz[1], xyz[2], abc[0], abc[1], abc[2]});
   } catch (const nlohmann::json::exception& e) {
     throw Error(where + ": " + e.what());

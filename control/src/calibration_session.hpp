@@ -20,6 +20,7 @@
 #include <optional>
 #include <ostream>
 #include <string>
+#include <string_view>
 #include <utility>
 #include <vector>
 
@@ -103,6 +104,23 @@ struct RecordedSweeps {
   nlohmann::json record;
 };
 
+/// What views.json says: the board, and each view's image (a plain file name in the folder) and
+/// flange pose. Throws binpick::Error naming `name`, the view and the key.
+struct ViewsRecord {
+  perception::Checkerboard board;
+  std::vector<std::string> images;
+  std::vector<hw::Pose> X_BaseFlange;
+};
+ViewsRecord ParseViewsJson(std::string_view text, const std::string& name);
+/// What sweeps.json says: the sweep windows (pose clock; each before it ends, after the one
+/// before) and the sphere (its planned centre within 10 m, its diameter 5 to 500 mm).
+struct SweepsRecord {
+  nlohmann::json record;
+  std::vector<std::pair<hw::Timestamp, hw::Timestamp>> windows;
+};
+SweepsRecord ParseSweepsJson(std::string_view text, const std::string& name);
+
+/// The folder's records and files (regular files only; hw/files.hpp), as recorded.
 RecordedViews LoadViews(const std::filesystem::path& dir, std::ostream& err);
 RecordedSweeps LoadSweeps(const std::filesystem::path& dir, const hw::CellConfig& cfg);
 

@@ -16,6 +16,8 @@
 #include <binpick/control/boat_scan.hpp>
 #include <binpick/hw/cell_config.hpp>
 #include <binpick/hw/errors.hpp>
+#include <binpick/hw/files.hpp>
+#include <binpick/hw/numbers.hpp>
 #include <binpick/hw/png.hpp>
 #include <binpick/perception/calibration.hpp>
 #include <binpick/perception/cloud.hpp>
@@ -124,24 +126,52 @@ void RecordSweeps(std::ostream& err, Rig& rig, const hw::CellConfig& cfg, const 
   WriteText(dir / "sweeps.json", record.dump(2) + "\n");
 }
 
+SweepsRecord ParseSweepsJson(std::string_view text, const std::string& name) {
+  SweepsRecord s;
+  try {
+    s.record = nlohmann::json::parse(text);
+  } catch (const nlohmann::json::exception& e) {
+    throw Error(name + ": not JSON: " + e.what());
+  }
+  try {
+    const nlohmann::json& sweeps = s.record.at("sweeps");
+    if (!sweeps.is_array() || sweeps.empty())
+      throw Error("sweeps: expected a list of at least one sweep");
+    for (std::size_t i = 0; i < sweeps.size(); ++i) {
+      const std::int64_t b = sweeps[i].at("sweep_begin_ns").get<std::int64_t>();
+      const std::int64_t e = sweeps[i].at("sweep_end_ns").get<std::int64_t>();
+      const std::string where = "sweeps[" + std::to_string(i) + "]: ";
+      if (b < 0 || !(b < e))
+        throw Error(where + "the sweep runs " + std::to_string(b) + " to " + std::to_string(e) +
+                    " ns: it must begin, not before 0, before it ends");
+      if (!s.windows.empty() && hw::Timestamp(b) < s.windows.back().second)
+        throw Error(where + "the sweep begins before the one before ends");
+      s.windows.emplace_back(hw::Timestamp(b), hw::Timestamp(e));
+    }
+    const nlohmann::json& c = s.record.at("sphere").at("centre_planned_mm");
+    if (!c.is_array() || c.size() != 3) throw Error("sphere: centre_planned_mm takes 3 numbers");
+    for (int i = 0; i < 3; ++i)
+      if (!(std::abs(c.at(static_cast<std::size_t>(i)).get<double>()) <= 1e4))
+        throw Error("sphere: centre_planned_mm is not within 10000 mm of the base");
+    const double d = s.record.at("sphere").at("diameter_mm").get<double>();
+    if (!(d >= 5 && d <= 500))
+      throw Error("sphere: diameter_mm " + FormatNumber(d) + " is not 5 to 500 mm");
+  } catch (const nlohmann::json::exception& e) {
+    throw Error(name + ": " + e.what());
+  } catch (const Error& e) {
+    throw Error(name + ": " + e.what());
+  }
+  return s;
+}
+
 RecordedSweeps LoadSweeps(const std::filesystem::path& dir, const hw::CellConfig& cfg) {
   const std::filesystem::path file = dir / "sweeps.json";
-  std::ifstream in(file);
-  if (!in) throw Error("'" + file.string() + "' cannot be read: record sweeps first");
+  if (!std::filesystem::exists(file))
+    throw Error("'" + file.string() + "' cannot be read: record sweeps first");
+  SweepsRecord parsed = ParseSweepsJson(hw::ReadRegularFile(file, 64u << 20), file.string());
   RecordedSweeps s;
-  try {
-    s.record = nlohmann::json::parse(in);
-  } catch (const nlohmann::json::exception& e) {
-    throw Error(file.string() + ": " + e.what());
-  }
-  std::vector<std::pair<hw::Timestamp, hw::Timestamp>> windows;
-  try {
-    for (const auto& w : s.record.at("sweeps"))
-      windows.emplace_back(hw::Timestamp(w.at("sweep_begin_ns").get<std::int64_t>()),
-                           hw::Timestamp(w.at("sweep_end_ns").get<std::int64_t>()));
-  } catch (const nlohmann::json::exception& e) {
-    throw Error(file.string() + ": sweeps: " + e.what());
-  }
+  s.record = std::move(parsed.record);
+  const auto& windows = parsed.windows;
   const hw::PoseHistory tcp = perception::ReadPosesCsv(dir / "poses.csv");
   const hw::Pose X_TcpFlange = cfg.calibration.X_FlangeTcp.inverse();
   for (std::size_t i = 0; i < tcp.Size(); ++i)

@@ -16,6 +16,7 @@
 #include <binpick/control/boat_scan.hpp>
 #include <binpick/hw/cell_config.hpp>
 #include <binpick/hw/errors.hpp>
+#include <binpick/hw/files.hpp>
 #include <binpick/hw/png.hpp>
 #include <binpick/perception/calibration.hpp>
 #include <binpick/perception/cloud.hpp>
@@ -112,40 +113,61 @@ void RecordCameraViews(std::ostream& err, Rig& rig, const hw::CellConfig& cfg, c
   WriteText(dir / "views.json", record.dump(2) + "\n");
 }
 
-RecordedViews LoadViews(const std::filesystem::path& dir, std::ostream& err) {
-  const std::filesystem::path file = dir / "views.json";
-  std::ifstream in(file);
-  if (!in) throw Error("'" + file.string() + "' cannot be read: record views first");
+ViewsRecord ParseViewsJson(std::string_view text, const std::string& name) {
   nlohmann::json j;
   try {
-    j = nlohmann::json::parse(in);
+    j = nlohmann::json::parse(text);
   } catch (const nlohmann::json::exception& e) {
-    throw Error(file.string() + ": " + e.what());
+    throw Error(name + ": not JSON: " + e.what());
   }
-  RecordedViews v;
+  ViewsRecord v;
   try {
     const auto& b = j.at("board");
     v.board.inner_cols = b.at("inner_cols").get<int>();
     v.board.inner_rows = b.at("inner_rows").get<int>();
     v.board.square_m = b.at("square_mm").get<double>() * 1e-3;
   } catch (const nlohmann::json::exception& e) {
-    throw Error(file.string() + ": board: " + e.what());
+    throw Error(name + ": board: " + e.what());
   }
-  v.board.Check();
+  try {
+    v.board.Check();
+  } catch (const Error& e) {
+    throw Error(name + ": board: " + e.what());
+  }
   if (!j.contains("views") || !j["views"].is_array())
-    throw Error(file.string() + ": views: expected a list of views");
+    throw Error(name + ": views: expected a list of views");
   const nlohmann::json& list = j["views"];
   for (std::size_t k = 0; k < list.size(); ++k) {
-    const std::string where = file.string() + ": views[" + std::to_string(k) + "]";
-    std::string name;
+    const std::string where = name + ": views[" + std::to_string(k) + "]";
+    std::string image;
     nlohmann::json pose;
     try {
-      name = list[k].at("image").get<std::string>();
+      image = list[k].at("image").get<std::string>();
       pose = list[k].at("X_BaseFlange");
     } catch (const nlohmann::json::exception& e) {
       throw Error(where + ": " + e.what());
     }
-    const hw::Pose X = PoseFromJson(pose, where + ".X_BaseFlange");
+    // A picture of the folder, by its plain name: never a path out of it.
+    if (image.empty() || image.find('/') != std::string::npos || image == "." || image == ".." ||
+        image.find('\0') != std::string::npos)
+      throw Error(where + ": image: '" + image + "' is not a file name in the folder");
+    v.images.push_back(image);
+    v.X_BaseFlange.push_back(PoseFromJson(pose, where + ".X_BaseFlange"));
+  }
+  return v;
+}
+
+RecordedViews LoadViews(const std::filesystem::path& dir, std::ostream& err) {
+  const std::filesystem::path file = dir / "views.json";
+  if (!std::filesystem::exists(file))
+    throw Error("'" + file.string() + "' cannot be read: record views first");
+  const ViewsRecord record = ParseViewsJson(hw::ReadRegularFile(file, 64u << 20), file.string());
+  RecordedViews v;
+  v.board = record.board;
+  for (std::size_t k = 0; k < record.images.size(); ++k) {
+    const std::string where = file.string() + ": views[" + std::to_string(k) + "]";
+    const std::string& name = record.images[k];
+    const hw::Pose& X = record.X_BaseFlange[k];
     const hw::Image image = hw::ReadGreyPng(dir / name);
     if (v.width == 0) {
       v.width = image.width;

@@ -7,6 +7,7 @@
 #include <fstream>
 
 #include <binpick/hw/errors.hpp>
+#include <binpick/hw/files.hpp>
 #include <binpick/hw/kuka_robot.hpp>
 #include <binpick/hw/png.hpp>
 
@@ -28,10 +29,7 @@ std::filesystem::path PrepareOutputFolder(const std::string& folder) {
 }
 
 void WriteText(const std::filesystem::path& file, const std::string& text) {
-  std::ofstream f(file);
-  f << text;
-  f.close();  // a failure to flush (disk full) shows only here
-  if (!f) throw binpick::Error("cannot write " + file.string());
+  hw::WriteFileWhole(file, text);
 }
 
 namespace {

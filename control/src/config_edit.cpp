@@ -5,6 +5,7 @@
 #include <sstream>
 
 #include <binpick/hw/errors.hpp>
+#include <binpick/hw/files.hpp>
 
 namespace binpick::control::internal {
 
@@ -194,10 +195,7 @@ void WriteNewFile(const std::filesystem::path& file, const std::string& text) {
     throw Error("'" + file.string() +
                 "' exists already: a configuration is never overwritten; name a new file");
   if (file.has_parent_path()) std::filesystem::create_directories(file.parent_path(), ec);
-  std::ofstream out(file);
-  out << text;
-  out.close();
-  if (!out) throw Error("cannot write '" + file.string() + "'");
+  hw::WriteFileWhole(file, text);
 }
 
 std::string PoseYaml(double x_mm, double y_mm, double z_mm, double a_deg, double b_deg,

@@ -73,18 +73,19 @@ std::vector<Eigen::Vector3d> Checkerboard::Corners() const {
 }
 
 void Checkerboard::Check() const {
-  if (inner_cols < 3 || inner_rows < 3)
+  if (inner_cols < 3 || inner_rows < 3 || inner_cols > 100 || inner_rows > 100)
     throw CalibrationError("checkerboard: " + std::to_string(inner_cols) + " x " +
                            std::to_string(inner_rows) +
-                           " inner corners: at least 3 x 3 are needed");
+                           " inner corners: 3 to 100 each way are needed");
   if (inner_cols == inner_rows)
     throw CalibrationError("checkerboard: a square board (" + std::to_string(inner_cols) + " x " +
                            std::to_string(inner_rows) +
                            " inner corners) is found turned by 90 degrees as often as not: use "
                            "a different number of corners each way");
-  if (!(square_m > 0.0) || !std::isfinite(square_m))
+  if (!(square_m > 0.0) || !(square_m <= 0.5))
     throw CalibrationError(
-        Format("checkerboard: the square size must be positive, got %g m", square_m));
+        Format("checkerboard: the square size must be more than 0 and at most 500 mm, got %g mm",
+               square_m * 1e3));
 }
 
 CornerView FindCheckerboard(const std::vector<std::uint8_t>& pixels, int width, int height,

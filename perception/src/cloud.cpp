@@ -4,12 +4,15 @@
 #include <cmath>
 #include <cstdio>
 #include <cstring>
-#include <fstream>
 #include <limits>
 #include <optional>
+#include <sstream>
 #include <string>
+#include <string_view>
 
 #include <binpick/hw/errors.hpp>
+#include <binpick/hw/files.hpp>
+#include <binpick/hw/numbers.hpp>
 #include <binpick/hw/pose.hpp>
 #include <binpick/perception/cloud.hpp>
 
@@ -22,15 +25,9 @@ namespace {
 
 constexpr char kProfilesMagic[8] = {'B', 'P', 'P', 'R', 'O', 'F', '0', '1'};
 
-std::ofstream OpenForWriting(const std::filesystem::path& file) {
-  std::ofstream out(file, std::ios::binary);
-  if (!out) throw Error("cannot write " + file.string());
-  return out;
-}
-
-void Close(std::ofstream& out, const std::filesystem::path& file) {
-  out.close();  // a failure to flush (disk full) shows only here
-  if (!out) throw Error("cannot write " + file.string());
+// A file's bytes are made in memory and written whole (hw/files.hpp).
+void Close(const std::ostringstream& out, const std::filesystem::path& file) {
+  hw::WriteFileWhole(file, out.view());
 }
 
 template <typename T>
@@ -101,12 +98,14 @@ Cloud AssembleCloud(const std::vector<hw::Profile>& profiles, const hw::PoseHist
     }
     ++s.profiles_used;
     const Eigen::Isometry3f X_BaseScanner = (*X_BT * X_TcpScanner).cast<float>();
+    const std::size_t before = cloud.Size();
     for (const hw::ProfilePoint& p : profile.points) {
-      if (!p.Valid() || !std::isfinite(p.x_m)) continue;
+      if (!p.Valid() || !std::isfinite(p.x_m) || !std::isfinite(p.z_m)) continue;
       cloud.points_m.push_back(X_BaseScanner * Eigen::Vector3f(p.x_m, 0.0f, p.z_m));
       cloud.intensity.push_back(p.intensity);
       cloud.profile.push_back(static_cast<std::uint32_t>(k));
     }
+    if (cloud.Size() == before) ++s.profiles_dropout;
   }
   s.points = cloud.Size();
   if (stats) *stats = s;
@@ -148,7 +147,7 @@ PlanView MakePlanView(const Cloud& cloud, const hw::BoatConfig& boat, double pix
 }
 
 void WritePly(const Cloud& cloud, const std::filesystem::path& file) {
-  std::ofstream out = OpenForWriting(file);
+  std::ostringstream out(std::ios::binary);
   out << "ply\nformat binary_little_endian 1.0\ncomment binpick scan, robot base frame, mm\n"
       << "element vertex " << cloud.Size() << "\n"
       << "property float x\nproperty float y\nproperty float z\nproperty ushort intensity\n"
@@ -158,7 +157,7 @@ void WritePly(const Cloud& cloud, const std::filesystem::path& file) {
 }
 
 void WritePcd(const Cloud& cloud, const std::filesystem::path& file) {
-  std::ofstream out = OpenForWriting(file);
+  std::ostringstream out(std::ios::binary);
   out << "# .PCD v0.7 - binpick scan, robot base frame, mm\nVERSION 0.7\n"
       << "FIELDS x y z intensity\nSIZE 4 4 4 2\nTYPE F F F U\nCOUNT 1 1 1 1\n"
       << "WIDTH " << cloud.Size() << "\nHEIGHT 1\nVIEWPOINT 0 0 0 1 0 0 0\n"
@@ -177,7 +176,7 @@ void WriteProfiles(const std::vector<hw::Profile>& profiles, const std::filesyst
                   std::to_string(n) + "; a scan has one point count");
     }
   }
-  std::ofstream out = OpenForWriting(file);
+  std::ostringstream out(std::ios::binary);
   out.write(kProfilesMagic, sizeof kProfilesMagic);
   Put(out, n);
   Put(out, static_cast<std::uint32_t>(profiles.size()));
@@ -193,59 +192,73 @@ void WriteProfiles(const std::vector<hw::Profile>& profiles, const std::filesyst
   Close(out, file);
 }
 
-std::vector<hw::Profile> ReadProfiles(const std::filesystem::path& file) {
-  std::ifstream in(file, std::ios::binary);
-  if (!in) throw Error("cannot open " + file.string());
-  auto fail = [&](const std::string& what) {
-    const auto at = in ? static_cast<long long>(in.tellg()) : -1LL;
-    throw Error(file.string() + (at >= 0 ? " at byte " + std::to_string(at) : std::string()) +
-                ": " + what);
+std::vector<hw::Profile> ParseProfiles(std::string_view bytes, const std::string& name) {
+  std::size_t at = 0;
+  const auto fail = [&](const std::string& what) {
+    throw Error(name + " at byte " + std::to_string(at) + ": " + what);
   };
-  auto get = [&](auto& value, const char* what) {
-    in.read(reinterpret_cast<char*>(&value), sizeof value);
-    if (!in) fail(std::string("the file ends inside ") + what);
+  const auto get = [&](auto& value, const char* what) {
+    if (bytes.size() - at < sizeof value) fail(std::string("the file ends inside ") + what);
+    std::memcpy(&value, bytes.data() + at, sizeof value);
+    at += sizeof value;
   };
-  char magic[8] = {};
-  in.read(magic, sizeof magic);
-  if (!in || std::memcmp(magic, kProfilesMagic, sizeof magic) != 0)
+  if (bytes.size() < sizeof kProfilesMagic ||
+      std::memcmp(bytes.data(), kProfilesMagic, sizeof kProfilesMagic) != 0)
     fail("not a binpick profile file (it starts with \"BPPROF01\")");
+  at = sizeof kProfilesMagic;
   std::uint32_t points = 0;
   std::uint32_t count = 0;
   get(points, "the header");
   get(count, "the header");
-  if (points > 4096) fail(std::to_string(points) + " points per profile: at most 4096");
-  // The size the header promises must be there before anything is allocated for it.
+  if (points < 1 || points > kMaxProfilePoints)
+    fail(std::to_string(points) + " points per profile: a profile has 1 to " +
+         std::to_string(kMaxProfilePoints));
+  // The size the header promises is the file's, to the byte, before anything is allocated.
   const std::uint64_t record = 12u + 10u * static_cast<std::uint64_t>(points);
-  std::error_code error;
-  const std::uintmax_t size = std::filesystem::file_size(file, error);
-  if (!error && size < 16u + record * count) {
+  const std::uint64_t promised = 16u + record * count;
+  if (promised != bytes.size()) {
+    at = 8;
     fail("the header promises " + std::to_string(count) + " profiles of " + std::to_string(points) +
-         " points (" + std::to_string(16u + record * count) + " bytes), the file has " +
-         std::to_string(size));
+         " points (" + std::to_string(promised) + " bytes), the file has " +
+         std::to_string(bytes.size()) +
+         (promised < bytes.size() ? ": trailing bytes" : ": it is cut short"));
   }
-  // A file whose size is not known (a pipe) is taken as it comes: memory grows with what is
-  // read, not with what the header promises.
-  std::vector<hw::Profile> profiles;
-  profiles.reserve(error ? std::min<std::uint32_t>(count, 4096u) : count);
+  std::vector<hw::Profile> profiles(count);
   for (std::uint32_t k = 0; k < count; ++k) {
-    hw::Profile& profile = profiles.emplace_back();
+    hw::Profile& profile = profiles[k];
     std::int64_t stamp = 0;
     get(stamp, "a profile's stamp");
+    if (stamp < 0) {
+      at -= sizeof stamp;
+      fail("profile " + std::to_string(k) + " is stamped " + std::to_string(stamp) +
+           " ns: a scanner stamp is not before its clock's epoch");
+    }
     profile.stamp = hw::Timestamp(stamp);
     get(profile.counter, "a profile's counter");
     profile.points.resize(points);
-    for (hw::ProfilePoint& p : profile.points) {
+    for (std::uint32_t j = 0; j < points; ++j) {
+      hw::ProfilePoint& p = profile.points[j];
       get(p.x_m, "a point");
       get(p.z_m, "a point");
       get(p.intensity, "a point");
+      // NaN z is "no reflection" (its x is then not used); anything else must be finite.
+      if (std::isinf(p.z_m) || (!std::isnan(p.z_m) && !std::isfinite(p.x_m))) {
+        at -= 10;
+        fail("profile " + std::to_string(k) + " point " + std::to_string(j) + " is (" +
+             std::to_string(p.x_m) + ", " + std::to_string(p.z_m) +
+             ") m: a point is finite, or has z NaN (no reflection)");
+      }
     }
   }
   return profiles;
 }
 
+std::vector<hw::Profile> ReadProfiles(const std::filesystem::path& file) {
+  return ParseProfiles(hw::ReadRegularFile(file, kMaxProfileFileBytes), file.string());
+}
+
 void WritePosesCsv(const hw::PoseHistory& poses, const std::filesystem::path& file) {
-  std::ofstream out(file);
-  if (!out) throw Error("cannot write " + file.string());
+  std::ostringstream out;
   out << "stamp_ns,x_mm,y_mm,z_mm,a_deg,b_deg,c_deg\n";
   char line[200];
   for (std::size_t i = 0; i < poses.Size(); ++i) {
@@ -256,50 +269,64 @@ void WritePosesCsv(const hw::PoseHistory& poses, const std::filesystem::path& fi
                   k.c_deg);
     out << line;
   }
-  out.close();
-  if (!out) throw Error("cannot write " + file.string());
+  Close(out, file);
+}
+
+hw::PoseHistory ParsePosesCsv(std::string_view text, const std::string& name) {
+  hw::PoseHistory poses(0, std::chrono::milliseconds(100));
+  int number = 0;
+  std::size_t begin = 0;
+  const auto fail = [&](const std::string& what) {
+    throw Error(name + ":" + std::to_string(number) + ": " + what);
+  };
+  while (begin < text.size()) {
+    std::size_t end = text.find('\n', begin);
+    if (end == std::string_view::npos) end = text.size();
+    std::string_view line = text.substr(begin, end - begin);
+    begin = end + 1;
+    ++number;
+    while (!line.empty() && (line.back() == '\r' || line.back() == ' ')) line.remove_suffix(1);
+    if (number == 1) {
+      if (line != "stamp_ns,x_mm,y_mm,z_mm,a_deg,b_deg,c_deg")
+        fail("expected the header stamp_ns,x_mm,y_mm,z_mm,a_deg,b_deg,c_deg");
+      continue;
+    }
+    if (line.empty()) continue;
+    std::vector<std::string_view> fields;
+    for (std::size_t from = 0;;) {
+      const std::size_t comma = line.find(',', from);
+      fields.push_back(line.substr(from, comma == std::string_view::npos ? comma : comma - from));
+      if (comma == std::string_view::npos) break;
+      from = comma + 1;
+    }
+    if (fields.size() != 7)
+      fail("expected 7 fields (stamp_ns and X Y Z A B C), got " + std::to_string(fields.size()));
+    const Result<std::int64_t> stamp = ParseInteger(fields[0], 0);
+    if (!stamp) fail("stamp_ns: " + stamp.Error() + " (a stamp is not before its clock's epoch)");
+    double v[6] = {};
+    const char* const names[6] = {"x_mm", "y_mm", "z_mm", "a_deg", "b_deg", "c_deg"};
+    for (int i = 0; i < 6; ++i) {
+      // Positions within 10 m of the base, KUKA angles within a turn either way.
+      const Result<double> r = i < 3 ? ParseReal(fields[i + 1], -1e4, 1e4, "mm")
+                                     : ParseReal(fields[i + 1], -360, 360, "deg");
+      if (!r) fail(std::string(names[i]) + ": " + r.Error());
+      v[i] = *r;
+    }
+    const hw::Timestamp t(*stamp);
+    if (!poses.Empty() && t <= poses.End())
+      fail("stamp " + std::to_string(*stamp) + " ns is not after the line before's");
+    poses.Append(t, hw::FromKuka({v[0], v[1], v[2], v[3], v[4], v[5]}));
+  }
+  if (number == 0) fail("the file is empty (expected the header, then one pose a line)");
+  if (poses.Empty()) {
+    number = 1;
+    fail("no poses: the file has its header only");
+  }
+  return poses;
 }
 
 hw::PoseHistory ReadPosesCsv(const std::filesystem::path& file) {
-  std::ifstream in(file);
-  if (!in) throw Error("cannot open " + file.string());
-  hw::PoseHistory poses(0, std::chrono::milliseconds(100));
-  std::string line;
-  int number = 0;
-  while (std::getline(in, line)) {
-    ++number;
-    if (number == 1) {
-      if (line.rfind("stamp_ns,x_mm,y_mm,z_mm,a_deg,b_deg,c_deg", 0) != 0) {
-        throw Error(file.string() +
-                    ":1: expected the header "
-                    "stamp_ns,x_mm,y_mm,z_mm,a_deg,b_deg,c_deg");
-      }
-      continue;
-    }
-    while (!line.empty() && (line.back() == '\r' || line.back() == ' ')) line.pop_back();
-    if (line.empty()) continue;
-    long long stamp = 0;
-    hw::KukaPose k;
-    char extra = 0;
-    if (std::sscanf(line.c_str(), "%lld,%lf,%lf,%lf,%lf,%lf,%lf%c", &stamp, &k.x_mm, &k.y_mm,
-                    &k.z_mm, &k.a_deg, &k.b_deg, &k.c_deg, &extra) != 7) {
-      throw Error(file.string() + ":" + std::to_string(number) +
-                  ": expected 7 numbers (stamp_ns and X Y Z A B C), got '" + line + "'");
-    }
-    for (const double v : {k.x_mm, k.y_mm, k.z_mm, k.a_deg, k.b_deg, k.c_deg}) {
-      if (!std::isfinite(v)) {
-        throw Error(file.string() + ":" + std::to_string(number) + ": '" + line +
-                    "' has a value that is not a finite number");
-      }
-    }
-    const hw::Timestamp t(stamp);
-    if (!poses.Empty() && t <= poses.End()) {
-      throw Error(file.string() + ":" + std::to_string(number) + ": stamp " +
-                  std::to_string(stamp) + " ns is not after the line before's");
-    }
-    poses.Append(t, hw::FromKuka(k));
-  }
-  return poses;
+  return ParsePosesCsv(hw::ReadRegularFile(file, kMaxPosesFileBytes), file.string());
 }
 
 }  // namespace binpick::perception

@@ -185,29 +185,26 @@ TEST_F(ScanFiles, DamagedProfileFilesSayWhatAndWhere) {
   EXPECT_THROW(WriteProfiles(profiles, dir_ / "r.bin"), Error);
 }
 
-TEST_F(ScanFiles, APipeWhoseHeaderPromisesMoreThanItHoldsEndsWithAMessage) {
-  // A pipe has no size to check the header against: the reader must not allocate what the
-  // header promises (here 4 billion profiles of 4096 points) and must stop where the data does.
-  std::vector<hw::Profile> two(2, OnePointProfile(0.1, 0.0f, 0.1f));
-  WriteProfiles(two, dir_ / "p.bin");
-  std::ifstream in(dir_ / "p.bin", std::ios::binary);
-  std::string bytes{std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>()};
-  const std::uint32_t points = 4;  // what the file's two profiles have
-  const std::uint32_t count = 0xFFFFFFFFu;
-  std::memcpy(&bytes[8], &points, sizeof points);
-  std::memcpy(&bytes[12], &count, sizeof count);
+TEST_F(ScanFiles, APipeOrADirectoryIsRefusedAtOnceNotWaitedOn) {
+  // A FIFO with no writer would block a reader for ever: it is refused before it is opened.
   const std::filesystem::path fifo = dir_ / "pipe";
   ASSERT_EQ(::mkfifo(fifo.c_str(), 0600), 0);
-  std::thread writer([&] { std::ofstream(fifo, std::ios::binary) << bytes; });
-  std::string message = "no error";
-  try {
-    ReadProfiles(fifo);
-  } catch (const Error& e) {
-    message = e.what();
+  for (const std::filesystem::path& p : {fifo, dir_}) {
+    for (int reader = 0; reader < 2; ++reader) {
+      std::string message = "no error";
+      try {
+        if (reader == 0) ReadProfiles(p);
+        if (reader == 1) ReadPosesCsv(p);
+      } catch (const Error& e) {
+        message = e.what();
+      }
+      EXPECT_NE(message.find(p == fifo ? "is a FIFO (a pipe), not a regular file"
+                                       : "is a directory, not a regular file"),
+                std::string::npos)
+          << message;
+      EXPECT_NE(message.find(p.string()), std::string::npos) << message;
+    }
   }
-  writer.join();
-  EXPECT_NE(message.find("the file ends inside a profile's stamp"), std::string::npos) << message;
-  EXPECT_NE(message.find(fifo.string()), std::string::npos) << message;
 }
 
 // The headers CloudCompare and PCL read, and exactly the binary payload they announce.

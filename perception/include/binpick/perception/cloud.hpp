@@ -9,6 +9,8 @@
 
 #include <cstdint>
 #include <filesystem>
+#include <string>
+#include <string_view>
 #include <vector>
 
 #include <Eigen/Core>
@@ -33,6 +35,7 @@ struct AssemblyStats {
   std::size_t profiles_outside_window = 0;
   std::size_t profiles_out_of_order = 0;  // stamped at or before the one before: left out
   std::size_t counter_gaps = 0;           // profiles the device's counter says were lost
+  std::size_t profiles_dropout = 0;       // with a pose, but not one point reflected
   std::size_t points = 0;
 };
 
@@ -72,12 +75,24 @@ void WritePcd(const Cloud& cloud, const std::filesystem::path& file);
 ///   i64 stamp (ns, scanner clock), u32 counter, and per point f32 x (m), f32 z (m, NaN: none),
 ///   u16 intensity.
 void WriteProfiles(const std::vector<hw::Profile>& profiles, const std::filesystem::path& file);
-/// Reads them back; throws binpick::Error naming the file and the byte offset of what is wrong.
+/// A point is finite, or has z NaN (no reflection); a stamp is not negative; the file's size is the
+/// header's to the byte.
+inline constexpr std::uint32_t kMaxProfilePoints = 4096;
+inline constexpr std::uintmax_t kMaxProfileFileBytes = std::uintmax_t{4} << 30;
+/// Reads them back (a regular file only: a FIFO is refused, not waited on); throws
+/// binpick::Error naming the file and the byte offset of what is wrong.
 std::vector<hw::Profile> ReadProfiles(const std::filesystem::path& file);
+/// The same from the file's bytes; `name` goes into the messages.
+std::vector<hw::Profile> ParseProfiles(std::string_view bytes, const std::string& name);
 
 /// The pose stream as CSV: stamp_ns, x_mm, y_mm, z_mm, a_deg, b_deg, c_deg (KUKA angles).
 void WritePosesCsv(const hw::PoseHistory& poses, const std::filesystem::path& file);
-/// Reads it back; throws binpick::Error naming the file, line and what is wrong there.
+inline constexpr std::uintmax_t kMaxPosesFileBytes = std::uintmax_t{1} << 30;
+/// Reads it back (a regular file only); throws binpick::Error naming the file, line and what is
+/// wrong there: every field a strict number (hw/numbers.hpp; positions within 10 m, angles within
+/// 360 deg), stamps not negative and rising, at least one pose.
 hw::PoseHistory ReadPosesCsv(const std::filesystem::path& file);
+/// The same from the file's text; `name` goes into the messages.
+hw::PoseHistory ParsePosesCsv(std::string_view text, const std::string& name);
 
 }  // namespace binpick::perception
