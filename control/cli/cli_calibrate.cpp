@@ -16,6 +16,7 @@
 #include <binpick/control/cli.hpp>
 #include <binpick/hw/cell_config.hpp>
 #include <binpick/hw/errors.hpp>
+#include <binpick/hw/files.hpp>
 #include <binpick/perception/calibration.hpp>
 
 #include "calibration_session.hpp"
@@ -71,8 +72,11 @@ int Calibrate(CliContext& ctx, Kind kind, const CalibrationSettings& a) {
       written = dir_planned / ("cell.calibrated-" + std::to_string(k) + ".yaml");
   }
   std::filesystem::path dir;
+  // A folder this run makes goes again when the run refuses before it records anything.
+  std::optional<hw::OutputSet> made;
   if (a.from.empty()) {
-    dir = PrepareOutputFolder(dir_planned.string());
+    made.emplace(dir_planned, std::vector<std::string>{});
+    dir = dir_planned;
     const Targets targets = MakeTargets(cfg, a, kind);
     const std::unique_ptr<Rig> rig_made =
         MakeRig(cfg, truth ? *truth : cfg, targets, kind, a, ctx.err);
@@ -86,9 +90,12 @@ int Calibrate(CliContext& ctx, Kind kind, const CalibrationSettings& a) {
     } catch (const perception::CalibrationError&) {
       throw;
     } catch (const Error& e) {
-      ctx.err << "binpick calibrate: " << e.what() << "\n";
+      ctx.err << "binpick calibrate: " << e.what() << "\n(the recording so far is in "
+              << dir.string() << ", incomplete; no configuration written)\n";
+      made->Commit();
       return kExitFailure;
     }
+    made->Commit();  // the recording stays, whatever the solve says
     ctx.err << "recorded in " << dir.string() << "\n";
   } else {
     dir = a.from;

@@ -1,5 +1,6 @@
 #include <algorithm>
 #include <cmath>
+#include <cstdio>
 #include <string>
 
 #include <binpick/control/boat_scan.hpp>
@@ -106,6 +107,7 @@ BoatScan ScanBoat(hw::Robot& robot, hw::ProfileScanner& scanner, const hw::CellC
     }
   };
   const std::uint64_t lost_before = scanner.Stats().lost_profiles;
+  const hw::ScannerInfo info = scanner.Info();
   scanner.StartAcquisition();
   int lane = 0;
   for (const hw::ScanCommand& command : plan) {
@@ -118,7 +120,23 @@ BoatScan ScanBoat(hw::Robot& robot, hw::ProfileScanner& scanner, const hw::CellC
     }
     scan.windows.emplace_back(r.acknowledged, r.done);
     collect_poses();
+    const std::size_t before = scan.profiles.size();
     drain();
+    // A scanner that stops streaming mid-sweep leaves a lane without its profiles: the boat
+    // would look emptier than it is. A lane must bring at least a quarter of what its duration
+    // and the profile rate promise.
+    const double sweep_s = std::chrono::duration<double>(r.done - r.acknowledged).count();
+    const double promised = sweep_s * info.profile_rate_hz;
+    const std::size_t got = scan.profiles.size() - before;
+    if (promised >= 8 && static_cast<double>(got) < 0.25 * promised) {
+      scanner.StopAcquisition();
+      char text[200];
+      std::snprintf(text, sizeof text,
+                    "scan lane %d of %zu: the scanner delivered %zu profiles during the %.2f s "
+                    "sweep, %.0f promised at %.0f Hz: it stopped streaming",
+                    lane, plan.size(), got, sweep_s, promised, info.profile_rate_hz);
+      throw Error(text);
+    }
     if (progress) progress(lane, static_cast<int>(plan.size()), scan.profiles.size());
   }
   scanner.StopAcquisition();

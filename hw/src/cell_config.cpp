@@ -51,7 +51,7 @@ void ReadRobot(Section s, RobotConfig& robot) {
   Section kuka = s.Map("kuka");
   kuka.Address("listen_address", robot.kuka.listen_address, false);
   kuka.Int("port", robot.kuka.port, Between(0, 65535));  // 0: any free port (tests)
-  kuka.Address("controller_address", robot.kuka.controller_address, false);
+  kuka.DeviceAddress("controller_address", robot.kuka.controller_address, false);
   kuka.Duration("cycle_ms", robot.kuka.cycle, 1e-3, Between(1, 100));
   kuka.Int("max_late_packets", robot.kuka.max_late_packets, Between(1, 1000));
   kuka.Duration("command_timeout_s", robot.kuka.command_timeout, 1.0, Positive(3600));
@@ -68,8 +68,9 @@ void ReadCamera(Section s, CameraConfig& camera) {
            {{"software", TriggerMode::kSoftware}, {"line", TriggerMode::kLine}});
   Section in = s.Map("intrinsics");
   CameraIntrinsics& k = camera.intrinsics;
-  in.Int("width_px", k.width_px, Between(1, 20000));
-  in.Int("height_px", k.height_px, Between(1, 20000));
+  // What the cameras binpick drives have (the Basler ace up to 5472 x 3648) and the twin renders.
+  in.Int("width_px", k.width_px, Between(16, 8192));
+  in.Int("height_px", k.height_px, Between(16, 8192));
   in.Double("fx_px", k.fx_px, 1.0, Positive(1e6));
   in.Double("fy_px", k.fy_px, 1.0, Positive(1e6));
   in.Double("cx_px", k.cx_px, 1.0, Range{});
@@ -77,7 +78,7 @@ void ReadCamera(Section s, CameraConfig& camera) {
   in.Numbers("distortion", k.distortion, 1.0, Between(-100, 100));
   in.Finish();
   Section basler = s.Map("basler");
-  basler.Address("address", camera.basler.address, true);
+  basler.DeviceAddress("address", camera.basler.address, true);
   basler.String("serial", camera.basler.serial);
   basler.Int("packet_size_bytes", camera.basler.packet_size_bytes, Between(576, 16000));
   basler.Int("inter_packet_delay_ticks", camera.basler.inter_packet_delay_ticks, Between(0, 1e9));
@@ -97,7 +98,7 @@ void ReadScanner(Section s, ScannerConfig& scanner) {
   s.Int("points_per_profile", scanner.points_per_profile, Between(1, 4096));
   s.Duration("exposure_us", scanner.exposure, 1e-6, Between(1, 1e5));
   Section sc = s.Map("scancontrol");
-  sc.Address("address", scanner.scancontrol.address, true);
+  sc.DeviceAddress("address", scanner.scancontrol.address, true);
   sc.String("serial", scanner.scancontrol.serial);
   sc.Finish();
   s.Finish();
@@ -263,6 +264,51 @@ void CrossCheck(const CellConfig& cfg, Problems& p) {
     if (!ik.Reachable()) {
       report({"robot.camera_home"}, "unreachable with X_FlangeTcp: " + ik.reason);
     }
+  }
+  // Home must be a place the arm can stand: its flange and TCP inside the envelope (which keeps
+  // them above the table), not only its axes within their limits.
+  if (envelope_ok && good({"robot.home_deg", "calibration.X_FlangeTcp"}) && joint < 0) {
+    const Pose flange = kinematics.ForwardFlange(cfg.robot.home);
+    const Pose tcp = kinematics.Forward(cfg.robot.home);
+    for (const auto& [what, X] :
+         {std::pair<const char*, const Pose*>{"flange", &flange}, {"TCP", &tcp}}) {
+      const std::string violation = env.Violation(X->translation());
+      if (!violation.empty()) {
+        char at[96];
+        std::snprintf(at, sizeof at, "(%.1f, %.1f, %.1f mm)", X->translation().x() * 1e3,
+                      X->translation().y() * 1e3, X->translation().z() * 1e3);
+        report({"robot.home_deg", "robot"}, std::string("the ") + what + " at home " + at +
+                                                " lies outside the safety envelope: " + violation);
+        break;
+      }
+    }
+  }
+  // What is mounted on the flange sits within reach of it: a KR 5 arc carries 5 kg, a tool or
+  // a sensor a few hundred millimetres long at most.
+  for (const auto& [key, X] : {std::pair<const char*, const Pose*>{"calibration.X_FlangeTcp",
+                                                                   &cfg.calibration.X_FlangeTcp},
+                               {"calibration.X_FlangeCamera", &cfg.calibration.X_FlangeCamera},
+                               {"calibration.X_FlangeScanner", &cfg.calibration.X_FlangeScanner}}) {
+    if (!p.Has(key)) continue;
+    const double d = X->translation().norm();
+    if (!(d <= kMaxMountReach_m))
+      report({key}, Number(std::round(d * 1e4) / 10) + " mm from the flange: a mount lies within " +
+                        Number(kMaxMountReach_m * 1e3) + " mm of it");
+  }
+  // The sweep's profile spacing (scan speed over profile rate): dense enough that every pellet
+  // is crossed by several profiles, not so dense that a lane's profiles outgrow the scan files.
+  if (good({"robot.speeds.scan_mm_s", "scanner.profile_rate_hz", "pellet.diameter_mm"}) &&
+      cfg.scanner.profile_rate_hz > 0) {
+    const double spacing_m = cfg.robot.speeds.scan_speed_mps / cfg.scanner.profile_rate_hz;
+    const double most_m = std::min(kMaxProfileSpacing_m, cfg.pellet.diameter_m / 4);
+    if (!(spacing_m >= kMinProfileSpacing_m && spacing_m <= most_m))
+      report({"robot.speeds.scan_mm_s", "scanner.profile_rate_hz", "robot"},
+             "a scan at " + Number(cfg.robot.speeds.scan_speed_mps * 1e3) + " mm/s and " +
+                 Number(cfg.scanner.profile_rate_hz) + " Hz spaces the profiles " +
+                 Number(spacing_m * 1e3) + " mm apart (" +
+                 Number(std::floor(cfg.boat.interior_length_m / spacing_m)) +
+                 " across the boat); they must be " + Number(kMinProfileSpacing_m * 1e3) + " to " +
+                 Number(most_m * 1e3) + " mm apart (at most a quarter of the pellet's diameter)");
   }
 }
 

@@ -217,6 +217,35 @@ class Section {
     }
   }
 
+  /// An address binpick connects to (a controller, a camera, a scanner): one host, so not the
+  /// wildcard 0.0.0.0, not a broadcast (255.255.255.255, x.x.x.255) or multicast (224 to 239)
+  /// address, not in 0.x.x.x or 240 and above.
+  void DeviceAddress(const std::string& key, std::string& out, bool allow_empty) {
+    YAML::Node n = Child(key, false);
+    if (!n) return;
+    if (!n.IsScalar() || !IsIpv4(n.Scalar())) {
+      Address(key, out, allow_empty);  // the form's own messages (and an empty value)
+      return;
+    }
+    const std::string value = n.Scalar();
+    const int first = std::stoi(value.substr(0, value.find('.')));
+    const int last = std::stoi(value.substr(value.rfind('.') + 1));
+    std::string why;
+    if (value == "0.0.0.0")
+      why = "the wildcard address names no device";
+    else if (value == "255.255.255.255" || last == 255)
+      why = "a broadcast address names no one device";
+    else if (first >= 224 && first <= 239)
+      why = "a multicast address names no one device";
+    else if (first == 0 || first >= 240 || last == 0)
+      why = "not an address a device has";
+    if (why.empty()) {
+      out = value;
+    } else {
+      Bad(n, key, "'" + value + "': " + why + "; give the device's own address");
+    }
+  }
+
   template <class Enum>
   void Choice(const std::string& key, Enum& out,
               std::initializer_list<std::pair<const char*, Enum>> choices) {

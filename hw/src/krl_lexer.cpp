@@ -9,7 +9,30 @@ std::vector<Token> Lex(const std::string& text, const std::string& file,
   std::size_t i = 0;
   if (text.compare(0, 3, "\xEF\xBB\xBF") == 0) i = 3;  // a UTF-8 byte-order mark
   bool line_start = true;
+  // A file that is not text (a NUL byte, or mostly bytes no editor writes) is one problem, not
+  // a line of raw bytes for each.
+  std::size_t odd = 0;
+  for (const char ch : text) {
+    const auto u = static_cast<unsigned char>(ch);
+    if (u == 0) {
+      odd = text.size();
+      break;
+    }
+    odd += u < 0x20 && ch != '\n' && ch != '\r' && ch != '\t' && ch != '\f';
+  }
+  if (odd * 20 > text.size()) {
+    errors.push_back(file + ": not a KRL source text (binary content)");
+    out.push_back({Token::Kind::kEnd, "", 0, false, 1});
+    return out;
+  }
+  // Past this many problems the rest are counted, not listed.
+  constexpr std::size_t kMostErrors = 50;
+  std::size_t unlisted = 0;
   const auto error = [&](const std::string& what) {
+    if (errors.size() >= kMostErrors) {
+      ++unlisted;
+      return;
+    }
     errors.push_back(file + ":" + std::to_string(line) + ": " + what);
   };
   while (i < text.size()) {
@@ -128,6 +151,8 @@ std::vector<Token> Lex(const std::string& text, const std::string& file,
     error(std::string("unexpected character '") + c + "'");
     ++i;
   }
+  if (unlisted > 0)
+    errors.push_back(file + ": " + std::to_string(unlisted) + " more problems of the lexer");
   out.push_back({Token::Kind::kEndOfLine, "", 0, false, line});
   out.push_back({Token::Kind::kEnd, "", 0, false, line});
   return out;

@@ -5,6 +5,8 @@
 #include <set>
 #include <sstream>
 
+#include <binpick/hw/errors.hpp>
+#include <binpick/hw/files.hpp>
 #include <binpick/krl/krl.hpp>
 
 #include "krl_lexer.hpp"
@@ -820,20 +822,25 @@ ParseResult Parse(const std::string& text, const std::string& file) {
   ParseResult r;
   std::vector<Token> tokens = Lex(text, file, r.errors);
   Parser parser(std::move(tokens), file, r.errors);
-  r.module = parser.Run();
+  try {
+    r.module = parser.Run();
+  } catch (const ParseError&) {
+    // Run reports every problem in r.errors before it gives up on the file.
+  }
   return r;
 }
 
 ParseResult ParseFile(const std::string& path) {
-  std::ifstream in(path, std::ios::binary);
-  if (!in) {
+  std::string text;
+  try {
+    // A KRC's module is a few hundred kB at the most.
+    text = hw::ReadRegularFile(path, 16u << 20);
+  } catch (const Error& e) {
     ParseResult r;
-    r.errors.push_back(path + ": cannot be read");
+    r.errors.push_back(std::string(e.what()) + " (a KRL .src or .dat file is wanted)");
     return r;
   }
-  std::stringstream text;
-  text << in.rdbuf();
-  return Parse(text.str(), path);
+  return Parse(text, path);
 }
 
 }  // namespace binpick::krl

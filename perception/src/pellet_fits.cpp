@@ -134,7 +134,10 @@ std::vector<Detection> FitEnds(const Region& r, const hw::PelletConfig& pellet, 
   const Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> eig(C);
   Eigen::Vector3d normal = eig.eigenvectors().col(0);
   if (normal.z() < 0) normal = -normal;
-  const auto [e1, e2] = Basis(normal);
+  // Named, not bound: clang 14 cannot capture a structured binding in a lambda.
+  const std::pair<Eigen::Vector3d, Eigen::Vector3d> basis = Basis(normal);
+  const Eigen::Vector3d& e1 = basis.first;
+  const Eigen::Vector3d& e2 = basis.second;
   auto in_plane = [&](const Eigen::Vector3d& p) {
     return Eigen::Vector2d((p - mean).dot(e1), (p - mean).dot(e2));
   };

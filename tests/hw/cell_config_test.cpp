@@ -188,10 +188,15 @@ TEST(CellConfig, SafetyEnvelopeIsRequiredAndChecked) {
 
   text += "safety:\n  workspace_min_mm: [250, -700, 60]\n  workspace_max_mm: [1300, 700, 550]\n";
   problems = ProblemsOf(text);
-  ASSERT_EQ(problems.size(), 1u);
+  ASSERT_EQ(problems.size(), 2u);
   EXPECT_EQ(problems[0],
             "test.yaml:2: robot.camera_home: the camera home TCP position lies outside the safety "
             "envelope: Z = 600.0 mm is 50.0 mm above the maximum 550.0 mm");
+  // Home, too: its flange stands above the envelope's ceiling.
+  EXPECT_NE(problems[1].find("robot: the flange at home (800.0, 0.0, 1005.0 mm) lies outside the "
+                             "safety envelope: Z = 1005.0 mm"),
+            std::string::npos)
+      << problems[1];
 }
 
 TEST(CellConfig, UnreachableCameraHome) {
@@ -463,4 +468,80 @@ TEST(CellConfig, DamagedFilesGiveConfigErrorsOnly) {
 }
 
 }  // namespace
+// Settings that each read well but cannot be right, in each class the loader checks for
+// plausibility: every one is refused with file:line: key: what, before anything runs.
+TEST(CellConfig, ImplausibleSettingsAreRefusedWithTheirKey) {
+  const std::string base = ReadFile(kDefaultConfig);
+  ASSERT_NO_THROW(ParseCellConfig(base, "cell.yaml"));
+  const auto with = [&](const std::string& from, const std::string& to) {
+    std::string t = base;
+    const std::size_t at = t.find(from);
+    EXPECT_NE(at, std::string::npos) << from;
+    if (at != std::string::npos) t.replace(at, from.size(), to);
+    return t;
+  };
+  const std::string home = "home_deg: [0, -90, 90, 0, 90, 0]";
+  const std::string camera = "X_FlangeCamera: {xyz_mm: [70, 0, 40]";
+  struct Case {
+    std::string text;
+    std::string key;
+    std::string what;
+  };
+  const std::vector<Case> cases = {
+      // Home within the axes' limits, but under the table or out of the envelope.
+      {with(home, "home_deg: [0, 10, 90, 0, 90, 0]"), "robot.home_deg", "at home"},
+      {with(home, "home_deg: [150, -90, 90, 0, 90, 0]"), "robot.home_deg", "at home"},
+      {with(home, "home_deg: [90, -90, 90, 0, 90, 0]"), "robot.home_deg", "outside the safety"},
+      // Mounts far from the flange, each of the three.
+      {with(camera, "X_FlangeCamera: {xyz_mm: [1e30, 0, 40]"), "calibration.X_FlangeCamera",
+       "from the flange: a mount lies within 500 mm of it"},
+      {with(camera, "X_FlangeCamera: {xyz_mm: [600, 0, 40]"), "calibration.X_FlangeCamera",
+       "601.3 mm from the flange"},
+      {with("X_FlangeScanner: {xyz_mm: [-70", "X_FlangeScanner: {xyz_mm: [1000000"),
+       "calibration.X_FlangeScanner", "from the flange"},
+      {with("X_FlangeTcp: {xyz_mm: [0, 0, 180]", "X_FlangeTcp: {xyz_mm: [0, 0, 5000]"),
+       "calibration.X_FlangeTcp", "from the flange"},
+      // A sweep whose profiles lie too far apart, or too close.
+      {with("profile_rate_hz: 200", "profile_rate_hz: 5"), "robot.speeds.scan_mm_s",
+       "spaces the profiles 20 mm apart"},
+      {with("scan_mm_s: 100", "scan_mm_s: 0.01"), "robot.speeds.scan_mm_s",
+       "spaces the profiles 5e-05 mm apart"},
+      // Images the camera and the twin do not have.
+      {with("width_px: ", "width_px: 9000 #"), "camera.intrinsics.width_px",
+       "must be in [16, 8192]"},
+      {with("height_px: ", "height_px: 8 #"), "camera.intrinsics.height_px",
+       "must be in [16, 8192]"},
+  };
+  for (const Case& c : cases) {
+    const std::vector<std::string> problems = ProblemsOf(c.text);
+    bool found = false;
+    for (const std::string& p : problems)
+      found = found || (p.find(": " + c.key + ": ") != std::string::npos &&
+                        p.find(c.what) != std::string::npos && p.starts_with("test.yaml:"));
+    EXPECT_TRUE(found) << c.key << " / " << c.what << ":\n"
+                       << (problems.empty() ? std::string("accepted") : problems[0]);
+  }
+}
+
+TEST(CellConfig, ADeviceAddressNamesOneHost) {
+  const std::string site = ReadFile(std::string(BINPICK_SCENES_DIR) + "/site-example.yaml");
+  ASSERT_NO_THROW(ParseCellConfig(site, "site.yaml"));
+  for (const std::string key :
+       {"controller_address: 192.168.1.10", "address: 192.168.1.20", "address: 192.168.1.30"}) {
+    for (const std::string bad : {"0.0.0.0", "255.255.255.255", "192.168.1.255", "224.0.0.1",
+                                  "239.1.2.3", "0.1.2.3", "192.168.1.0", "250.1.1.1"}) {
+      std::string t = site;
+      const std::string name = key.substr(0, key.find(':'));
+      t.replace(t.find(key), key.size(), name + ": " + bad);
+      const std::vector<std::string> problems = ProblemsOf(t);
+      ASSERT_FALSE(problems.empty()) << key << " " << bad;
+      EXPECT_NE(problems[0].find(name + ": '" + bad + "': "), std::string::npos) << problems[0];
+      EXPECT_NE(problems[0].find("give the device's own address"), std::string::npos)
+          << problems[0];
+    }
+  }
+  // The PC may listen on every interface: a listen address is not a device's.
+  EXPECT_NO_THROW(ParseCellConfig(site, "site.yaml"));
+}
+
 }  // namespace binpick::hw

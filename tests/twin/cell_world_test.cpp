@@ -203,5 +203,32 @@ TEST(CellWorld, PileOptionsOutOfRange) {
   EXPECT_THROW(CellWorld::DropPile(Config(), options), Error);
 }
 
+// A world that cannot be simulated (here a camera mounted 1e30 mm from the flange, which the
+// loader refuses but a configuration made in code need not) is refused at its first step, with
+// the likely keys, instead of settling for ever at 0 s.
+TEST(CellWorld, AWorldWhoseTimeStopsOrWhoseStateIsNotFiniteIsRefused) {
+  for (const double far_m : {1e27, 1e12}) {
+    hw::CellConfig cfg = Config();
+    cfg.calibration.X_FlangeCamera.translation() = Eigen::Vector3d(far_m, 0, 0);
+    PileOptions options;
+    options.pellets = 5;
+    try {
+      CellWorld world = CellWorld::DropPile(cfg, options);
+      world.Step(0.1);
+      // A world that does step must have stepped.
+      EXPECT_GT(world.Time(), 0.0) << far_m;
+    } catch (const Error& e) {
+      const std::string what = e.what();
+      EXPECT_TRUE(what.find("time stopped advancing") != std::string::npos ||
+                  what.find("state is not finite") != std::string::npos ||
+                  what.find("X_FlangeCamera") != std::string::npos)
+          << what;
+      EXPECT_NE(what.find("calibration.X_FlangeTcp, X_FlangeCamera, X_FlangeScanner"),
+                std::string::npos)
+          << what;
+    }
+  }
+}
+
 }  // namespace
 }  // namespace binpick::twin

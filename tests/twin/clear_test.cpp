@@ -18,6 +18,7 @@
 #include <binpick/hw/kuka_robot.hpp>
 #include <binpick/twin/controller_arm.hpp>
 
+#include "clear_output.hpp"
 #include "test_config.hpp"
 #include "twin_cell.hpp"
 
@@ -373,6 +374,66 @@ TEST(ClearFaults, ACameraThatStopsAnsweringStopsTheRunWithTheReasonAndTheArmStil
   EXPECT_FALSE(cell->Robot().LatestState().fault);
   const Outcome o = Where(*cell);
   EXPECT_EQ(o.lost, 0);  // what it had on the cup is still there or placed
+  EXPECT_EQ(o.fixed_collisions, 0);
+}
+
+TEST(ClearFaults, ACameraThatTimesOutAtTheTubesViewStopsBeforeAnyPelletMoves) {
+  auto cell = MakeCell(4, 3, 1);
+  FailingCamera camera(cell->Camera(), 0);  // the first frame is the tube's
+  camera.Configure();
+  camera.Activate();
+  CellController controller(Config(), {cell->Robot(), camera, cell->Scanner()});
+  const ClearReport r = controller.Run();
+  EXPECT_FALSE(r.cleared);
+  EXPECT_NE(r.stop_reason.find("no frame within"), std::string::npos) << r.stop_reason;
+  EXPECT_EQ(r.picks, 0);
+  EXPECT_FALSE(cell->Robot().LatestState().fault);
+  // What report.json carries says so.
+  const nlohmann::json j = internal::ControllerReportJson(r);
+  EXPECT_NE(j.dump().find("no frame within"), std::string::npos);
+  const Outcome o = Where(*cell);
+  EXPECT_EQ(o.boat, 4);  // every pellet where it was: none left the boat
+  EXPECT_EQ(o.lost, 0);
+  EXPECT_EQ(o.fixed_collisions, 0);
+}
+
+// A scanner that delivers `left` profiles and then no more (its stream stops mid-sweep).
+struct StoppingScanner final : hw::ProfileScanner {
+  hw::ProfileScanner& inner;
+  std::size_t left;
+  StoppingScanner(hw::ProfileScanner& s, std::size_t n)
+      : hw::ProfileScanner("stopping scanner"), inner(s), left(n) {}
+  void StartAcquisition() override { inner.StartAcquisition(); }
+  std::vector<hw::Profile> Read(std::size_t most, std::chrono::milliseconds timeout) override {
+    std::vector<hw::Profile> got = inner.Read(std::min(most, left), timeout);
+    left -= std::min(left, got.size());
+    if (left == 0) inner.Read(100000, std::chrono::milliseconds(0));  // what comes is dropped
+    return got;
+  }
+  void StopAcquisition() override { inner.StopAcquisition(); }
+  hw::ScannerInfo Info() const override { return inner.Info(); }
+  hw::AcquisitionStats Stats() const override { return inner.Stats(); }
+  void OnConfigure() override {}
+  void OnActivate() override {}
+  void OnDeactivate() override {}
+  void OnCleanup() override {}
+};
+
+TEST(ClearFaults, AScannerThatStopsStreamingMidSweepStopsTheRunNamingTheLane) {
+  auto cell = MakeCell(6, 4, 1);
+  StoppingScanner scanner(cell->Scanner(), 300);  // part of the first lane's
+  scanner.Configure();
+  scanner.Activate();
+  CellController controller(Config(), {cell->Robot(), cell->Camera(), scanner});
+  const ClearReport r = controller.Run();
+  EXPECT_FALSE(r.cleared);
+  EXPECT_NE(r.stop_reason.find("the scanner delivered"), std::string::npos) << r.stop_reason;
+  EXPECT_NE(r.stop_reason.find("it stopped streaming"), std::string::npos) << r.stop_reason;
+  EXPECT_EQ(r.picks, 0);  // nothing picked from a half-seen boat
+  EXPECT_FALSE(cell->Robot().LatestState().fault);
+  const Outcome o = Where(*cell);
+  EXPECT_EQ(o.boat, 6);
+  EXPECT_EQ(o.lost, 0);
   EXPECT_EQ(o.fixed_collisions, 0);
 }
 

@@ -1,5 +1,6 @@
 // The KRL front end: krl/'s program, programs in the style of public RSI and pick-and-place
 // examples, and constructs outside the subset, each rejected with its file and line.
+#include <filesystem>
 #include <string>
 
 #include <gtest/gtest.h>
@@ -245,6 +246,33 @@ TEST(KrlResolve, TheProgramOfKrlAndTheExamplesResolve) {
     const std::vector<std::string> got = Resolve({r.module});
     EXPECT_EQ(got, std::vector<std::string>{}) << name << ":\n" << Joined(got);
   }
+}
+
+// What is not a KRL module at all - nothing, a folder, a binary, a file that is not there - is
+// one problem that says what it is (the fuzzer's first find: an empty text escaped as an
+// exception of the parser's own).
+TEST(KrlParser, WhatIsNotAModuleIsOneProblemThatSaysWhatItIs) {
+  const ParseResult empty = Parse("", "empty.src");
+  ASSERT_EQ(empty.errors.size(), 1u);
+  EXPECT_EQ(empty.errors[0], "empty.src:1: no DEF in the file");
+  EXPECT_EQ(Parse("   \n; only a comment\n", "c.src").errors.size(), 1u);
+  std::string binary(3000, '\0');
+  for (std::size_t i = 0; i < binary.size(); ++i) binary[i] = static_cast<char>(i * 7);
+  const ParseResult bin = Parse(binary, "bin.src");
+  ASSERT_EQ(bin.errors.size(), 1u);
+  EXPECT_EQ(bin.errors[0], "bin.src: not a KRL source text (binary content)");
+  // Garbage that is text: at most 50 problems listed, the rest counted.
+  const ParseResult noise = Parse(std::string(2000, '?') + "\n", "noise.src");
+  EXPECT_LE(noise.errors.size(), 53u);
+  EXPECT_NE(noise.errors.back().find("more problems"), std::string::npos) << noise.errors.back();
+  const std::filesystem::path dir = std::filesystem::temp_directory_path();
+  const ParseResult folder = ParseFile(dir.string());
+  ASSERT_EQ(folder.errors.size(), 1u);
+  EXPECT_NE(folder.errors[0].find("is a directory, not a regular file"), std::string::npos)
+      << folder.errors[0];
+  const ParseResult missing = ParseFile("/nonexistent/x.src");
+  ASSERT_EQ(missing.errors.size(), 1u);
+  EXPECT_NE(missing.errors[0].find("no such file"), std::string::npos) << missing.errors[0];
 }
 
 }  // namespace

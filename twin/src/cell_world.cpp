@@ -138,12 +138,23 @@ void CellWorld::Impl::StepOnce(const hw::Joints& q_next) {
     const double before = data->time;
     mj_step(model.get(), data.get());
     // MuJoCo resets the whole simulation when it finds it unstable (a huge or NaN
-    // acceleration): the pile would silently be back where it was dropped from.
-    if (data->time < before) {
-      throw Error("twin: the simulation became unstable at " + std::to_string(before) +
-                  " s and MuJoCo reset it (" +
-                  std::to_string(data->warning[mjWARN_BADQACC].number) +
-                  " bad accelerations); the world is no longer valid");
+    // acceleration): the pile would silently be back where it was dropped from, or, unstable
+    // from the start, never leave time 0 - a loop that waits for the pile to settle would wait
+    // for ever. Time must advance, and the state stay finite.
+    const bool finite =
+        std::all_of(data->qpos, data->qpos + model->nq,
+                    [](mjtNum x) { return std::isfinite(x); }) &&
+        std::all_of(data->qvel, data->qvel + model->nv, [](mjtNum x) { return std::isfinite(x); });
+    if (!(data->time > before) || !finite) {
+      throw Error("twin: the simulation " +
+                  std::string(!finite ? "state is not finite" : "time stopped advancing") + " at " +
+                  std::to_string(before) +
+                  " s (MuJoCo: " + std::to_string(data->warning[mjWARN_BADQACC].number) +
+                  " bad accelerations, " + std::to_string(data->warning[mjWARN_BADQPOS].number) +
+                  " bad positions); the world is no longer valid. Likely causes, in the "
+                  "configuration: a mount far from the flange (calibration.X_FlangeTcp, "
+                  "X_FlangeCamera, X_FlangeScanner), robot.home_deg, or the pellet's or the "
+                  "boat's size");
     }
   }
   // What mj_step computed (contacts, constraint forces) belongs to the state before it

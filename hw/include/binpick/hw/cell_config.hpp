@@ -193,6 +193,15 @@ struct CellConfig {
   PerceptionConfig perception;
 };
 
+/// Plausibility limits the loader checks (with file:line: key: what): a mount lies within
+/// kMaxMountReach_m of the flange; the sweep's profiles are kMinProfileSpacing_m to
+/// min(kMaxProfileSpacing_m, a quarter of the pellet's diameter) apart; robot.home_deg puts the
+/// flange and the TCP inside the safety envelope; device addresses are unicast (no 0.0.0.0, no
+/// broadcast or multicast); images are 16 to 8192 px each way.
+inline constexpr double kMaxMountReach_m = 0.5;
+inline constexpr double kMinProfileSpacing_m = 0.01e-3;
+inline constexpr double kMaxProfileSpacing_m = 2e-3;
+
 /// Loads and validates a cell configuration. Every problem in the file (syntax, unknown or
 /// duplicate keys, wrong types, values out of range, inconsistent values) is collected and
 /// thrown together as one ConfigError whose Problems() are "file:line: key: what is wrong".
