@@ -137,6 +137,9 @@ endif()
 binpick_cli_test(dry_run_nothing_connected 4 "4 problems: the cell is not ready to clear."
                  clear --config ${BINPICK_SCENES_DIR}/site-example.yaml --dry-run --robot-wait-s 0.5)
 set_tests_properties(cli.dry_run_nothing_connected PROPERTIES TIMEOUT 30)
+binpick_cli_test(devices_not_found 4 "a configured device was not found"
+                 devices --config ${BINPICK_SCENES_DIR}/site-example.yaml)
+set_tests_properties(cli.devices_not_found PROPERTIES TIMEOUT 60)
 binpick_cli_test(camera_grab_needs_basler 3 "camera.backend is twin"
                  camera grab --config ${BINPICK_SCENES_DIR}/cell.yaml --out /dev/null)
 binpick_cli_test(scanner_grab_without_sdk 1 "built without the scanCONTROL SDK"

@@ -110,6 +110,13 @@ int Devices(CliContext& ctx, const std::string& config) {
   } else {
     ctx.out << "  scanner  twin\n";
   }
+  // A configured device that did not answer is a finding, not a listing: exit 4 as the dry run.
+  const bool missing = (cfg.camera.backend == hw::CameraBackend::kBasler && !camera_found) ||
+                       (cfg.scanner.backend == hw::ScannerBackend::kScanControl && !scanner_found);
+  if (missing) {
+    ctx.err << "binpick devices: a configured device was not found (NOT FOUND above)\n";
+    return kExitUnreachable;
+  }
   return kExitOk;
 }
 

@@ -71,6 +71,19 @@ std::vector<DeviceCheck> CheckDevices(const hw::CellConfig& cfg,
                    std::to_string(state.status) + (state.fault ? " (a fault)" : "") + ", vacuum " +
                    (state.vacuum ? "on" : "off") +
                    "; closing the link stops RSI: acknowledge it on the pendant");
+      } else if (link.connections > 0) {
+        // A peer came from the controller's address but never sent a <Rob> that parsed: that is
+        // not "nobody there".
+        std::string why = "the controller at " + cfg.robot.kuka.controller_address + " connected " +
+                          std::to_string(link.connections) +
+                          " time(s) but sent no valid <Rob> within " +
+                          std::to_string(robot_wait.count()) + " ms";
+        if (link.malformed > 0)
+          why += ": " + std::to_string(link.malformed) + " document(s) did not parse";
+        if (link.silences > 0)
+          why += "; it went silent " + std::to_string(link.silences) + " time(s)";
+        why += " (is BinpickRsi.xml's SEND list the one krl/ ships?)";
+        report("robot", "kuka", false, why);
       } else {
         std::string why = "no controller connected to " + cfg.robot.kuka.listen_address + ":" +
                           std::to_string(robot.Port()) + " within " +

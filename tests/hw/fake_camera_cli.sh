@@ -23,7 +23,10 @@ check() {  # check NAME EXPECTED_EXIT PATTERN COMMAND...
     echo "FAILED: $name"; fail=1
   fi
 }
-check devices 0 "127.0.0.1       GigEVision camera (camera.basler.address)" \
+check devices 4 "127.0.0.1       GigEVision camera (camera.basler.address)" \
+  "$binpick" devices --config "$work/fake.yaml"
+# The camera is there; the configured scanner is not: a finding, exit 4.
+check devices_scanner_missing 4 "scanner  scancontrol scanCONTROL2900-50 at 192.168.1.30: NOT FOUND" \
   "$binpick" devices --config "$work/fake.yaml"
 rm -f "$work/frame.png"
 check grab 0 "Aravis Fake serial BPCLI01: frame" \

@@ -51,5 +51,27 @@ TEST(DryRun, AConnectedControllerIsReportedWithItsPoseAndStatus) {
   EXPECT_EQ(code, kExitUnreachable);
 }
 
+// A controller that connects and sends only garbage is not "no controller connected".
+TEST(DryRun, AControllerThatConnectsButSendsGarbageIsNamedAsSuch) {
+  hw::CellConfig cfg = hw::LoadCellConfig(BINPICK_SCENES_DIR "/cell.yaml");
+  cfg.robot.backend = hw::RobotBackend::kKuka;
+  cfg.robot.kuka.listen_address = "127.0.0.1";
+  cfg.robot.kuka.controller_address = "127.0.0.1";
+  cfg.robot.kuka.port = FreePort();
+  hw::test::FakeController controller;
+  controller.only_garbage = true;
+  controller.connect_attempts = 150;
+  controller.Start(cfg.robot.kuka.port);
+  std::ostringstream out, err;
+  CliContext ctx{out, err};
+  const int code = DryRun(ctx, cfg, std::chrono::milliseconds(1500));
+  controller.Join();
+  const std::string text = out.str();
+  EXPECT_EQ(text.find("no controller connected"), std::string::npos) << text;
+  EXPECT_NE(text.find("the controller at 127.0.0.1 connected"), std::string::npos) << text;
+  EXPECT_NE(text.find("did not parse"), std::string::npos) << text;
+  EXPECT_EQ(code, kExitUnreachable);
+}
+
 }  // namespace
 }  // namespace binpick::control::internal
