@@ -6,6 +6,7 @@
 #include <vector>
 
 #include <binpick/hw/numbers.hpp>
+#include <binpick/hw/text.hpp>
 
 #include "commands.hpp"
 
@@ -29,22 +30,6 @@ CLI::Validator Checked(std::function<std::string(const std::string&)> check,
                        std::string description) {
   return CLI::Validator([check = std::move(check)](std::string& text) { return check(text); },
                         std::move(description), kStrictName);
-}
-
-// Levenshtein distance.
-std::size_t Distance(const std::string& a, const std::string& b) {
-  std::vector<std::size_t> row(b.size() + 1);
-  for (std::size_t j = 0; j <= b.size(); ++j) row[j] = j;
-  for (std::size_t i = 1; i <= a.size(); ++i) {
-    std::size_t diagonal = row[0];
-    row[0] = i;
-    for (std::size_t j = 1; j <= b.size(); ++j) {
-      const std::size_t up = row[j];
-      row[j] = std::min({row[j] + 1, row[j - 1] + 1, diagonal + (a[i - 1] == b[j - 1] ? 0 : 1)});
-      diagonal = up;
-    }
-  }
-  return row[b.size()];
 }
 
 std::string Path(const CLI::App* app) {
@@ -127,7 +112,7 @@ std::string UnknownSubcommand(const CLI::App& app, const std::vector<std::string
     std::size_t best = std::numeric_limits<std::size_t>::max();
     std::string known;
     for (const CLI::App* s : subs) {
-      const std::size_t d = Distance(word, s->get_name());
+      const std::size_t d = EditDistance(word, s->get_name());
       if (d < best) {
         best = d;
         nearest = s;

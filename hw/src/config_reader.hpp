@@ -19,6 +19,7 @@
 
 #include <binpick/hw/cell_config.hpp>
 #include <binpick/hw/errors.hpp>
+#include <binpick/hw/text.hpp>
 
 namespace binpick::hw::config {
 
@@ -51,21 +52,6 @@ struct Range {
 inline Range Positive(double hi = kInf) { return {0.0, hi, true, false}; }
 inline Range NonNegative(double hi = kInf) { return {0.0, hi, false, false}; }
 inline Range Between(double lo, double hi) { return {lo, hi, false, false}; }
-
-inline std::size_t EditDistance(const std::string& a, const std::string& b) {
-  std::vector<std::size_t> row(b.size() + 1);
-  for (std::size_t j = 0; j <= b.size(); ++j) row[j] = j;
-  for (std::size_t i = 1; i <= a.size(); ++i) {
-    std::size_t diagonal = row[0];
-    row[0] = i;
-    for (std::size_t j = 1; j <= b.size(); ++j) {
-      const std::size_t up = row[j];
-      row[j] = std::min({row[j] + 1, row[j - 1] + 1, diagonal + (a[i - 1] == b[j - 1] ? 0 : 1)});
-      diagonal = up;
-    }
-  }
-  return row[b.size()];
-}
 
 inline bool IsIpv4(const std::string& text) {
   int parts = 0;

@@ -6,23 +6,15 @@
 
 #include <binpick/control/cli.hpp>
 
+#include "test_cli.hpp"
+
 namespace binpick::control {
 namespace {
 
 const std::string kConfig = std::string(BINPICK_SCENES_DIR) + "/cell.yaml";
 
-struct CliRun {
-  int code;
-  std::string out;
-  std::string err;
-};
-
-CliRun Binpick(std::vector<std::string> args) {
-  std::ostringstream out;
-  std::ostringstream err;
-  const int code = RunCli(args, out, err);
-  return {code, out.str(), err.str()};
-}
+using test::Binpick;
+using test::CliRun;
 
 TEST(Cli, HelpEverywhere) {
   for (const auto& args : std::vector<std::vector<std::string>>{{"--help"},

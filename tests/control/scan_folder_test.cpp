@@ -19,23 +19,15 @@
 #include <binpick/hw/files.hpp>
 #include <binpick/perception/cloud.hpp>
 
+#include "test_cli.hpp"
+
 namespace binpick::control {
 namespace {
 
 const std::string kConfig = std::string(BINPICK_SCENES_DIR) + "/cell.yaml";
 
-struct CliRun {
-  int code;
-  std::string out;
-  std::string err;
-};
-
-CliRun Binpick(std::vector<std::string> args) {
-  std::ostringstream out;
-  std::ostringstream err;
-  const int code = RunCli(args, out, err);
-  return {code, out.str(), err.str()};
-}
+using test::Binpick;
+using test::CliRun;
 
 // Poses every 12 ms from `from_s` to `to_s`: the TCP 300 mm above the base, pointing down.
 hw::PoseHistory Poses(double from_s, double to_s) {
