@@ -2,6 +2,7 @@
 #include <algorithm>
 #include <chrono>
 #include <cmath>
+#include <cstdint>
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
@@ -27,6 +28,7 @@
 #include "calibration_session.hpp"
 #include "clear_output.hpp"
 #include "config_edit.hpp"
+#include "json_numbers.hpp"
 
 namespace binpick::control::internal {
 
@@ -138,9 +140,10 @@ SweepsRecord ParseSweepsJson(std::string_view text, const std::string& name) {
     if (!sweeps.is_array() || sweeps.empty())
       throw Error("sweeps: expected a list of at least one sweep");
     for (std::size_t i = 0; i < sweeps.size(); ++i) {
-      const std::int64_t b = sweeps[i].at("sweep_begin_ns").get<std::int64_t>();
-      const std::int64_t e = sweeps[i].at("sweep_end_ns").get<std::int64_t>();
-      const std::string where = "sweeps[" + std::to_string(i) + "]: ";
+      const std::string at = "sweeps[" + std::to_string(i) + "]";
+      const std::int64_t b = JsonInteger(sweeps[i], "sweep_begin_ns", 0, INT64_MAX, at);
+      const std::int64_t e = JsonInteger(sweeps[i], "sweep_end_ns", 0, INT64_MAX, at);
+      const std::string where = at + ": ";
       if (b < 0 || !(b < e))
         throw Error(where + "the sweep runs " + std::to_string(b) + " to " + std::to_string(e) +
                     " ns: it must begin, not before 0, before it ends");
@@ -150,12 +153,10 @@ SweepsRecord ParseSweepsJson(std::string_view text, const std::string& name) {
     }
     const nlohmann::json& c = s.record.at("sphere").at("centre_planned_mm");
     if (!c.is_array() || c.size() != 3) throw Error("sphere: centre_planned_mm takes 3 numbers");
-    for (int i = 0; i < 3; ++i)
-      if (!(std::abs(c.at(static_cast<std::size_t>(i)).get<double>()) <= 1e4))
-        throw Error("sphere: centre_planned_mm is not within 10000 mm of the base");
-    const double d = s.record.at("sphere").at("diameter_mm").get<double>();
-    if (!(d >= 5 && d <= 500))
-      throw Error("sphere: diameter_mm " + FormatNumber(d) + " is not 5 to 500 mm");
+    for (std::size_t i = 0; i < 3; ++i)
+      if (!c[i].is_number() || !(std::abs(c[i].get<double>()) <= 1e4))
+        throw Error("sphere: centre_planned_mm is not 3 numbers within 10000 mm of the base");
+    JsonReal(s.record.at("sphere"), "diameter_mm", 5, 500, "sphere");
   } catch (const nlohmann::json::exception& e) {
     throw Error(name + ": " + e.what());
   } catch (const Error& e) {

@@ -26,6 +26,7 @@
 #include "calibration_session.hpp"
 #include "clear_output.hpp"
 #include "config_edit.hpp"
+#include "json_numbers.hpp"
 #include "pictures.hpp"
 
 namespace binpick::control::internal {
@@ -123,9 +124,10 @@ ViewsRecord ParseViewsJson(std::string_view text, const std::string& name) {
   ViewsRecord v;
   try {
     const auto& b = j.at("board");
-    v.board.inner_cols = b.at("inner_cols").get<int>();
-    v.board.inner_rows = b.at("inner_rows").get<int>();
-    v.board.square_m = b.at("square_mm").get<double>() * 1e-3;
+    const std::string at = name + ": board";
+    v.board.inner_cols = static_cast<int>(JsonInteger(b, "inner_cols", 3, 100, at));
+    v.board.inner_rows = static_cast<int>(JsonInteger(b, "inner_rows", 3, 100, at));
+    v.board.square_m = JsonReal(b, "square_mm", 0.1, 500, at) * 1e-3;
   } catch (const nlohmann::json::exception& e) {
     throw Error(name + ": board: " + e.what());
   }

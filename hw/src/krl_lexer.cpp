@@ -1,5 +1,9 @@
 #include "krl_lexer.hpp"
 
+#include <cmath>
+
+#include <binpick/hw/numbers.hpp>
+
 namespace binpick::krl::internal {
 
 std::vector<Token> Lex(const std::string& text, const std::string& file,
@@ -92,7 +96,17 @@ std::vector<Token> Lex(const std::string& text, const std::string& file,
         }
       }
       Token t{Token::Kind::kNumber, text.substr(i, j - i), 0, integer, line};
-      t.number = std::stod(t.text);
+      // No exception escapes for a literal past a double's range (the fuzzer's second find:
+      // std::stod threw on 1e999); KRL's INT is 32 bits.
+      const Result<double> value = ParseReal(t.text);
+      if (!value) {
+        error("the number " + t.text.substr(0, 40) + " is out of range");
+      } else if (integer && std::abs(*value) > 2147483647.0) {
+        error("the integer " + t.text.substr(0, 40) +
+              " is outside KRL's INT range (-2147483648 to 2147483647)");
+      } else {
+        t.number = *value;
+      }
       out.push_back(t);
       i = j;
       continue;

@@ -19,6 +19,7 @@
 #include <binpick/hw/files.hpp>
 #include <binpick/perception/cloud.hpp>
 
+#include "calibration_session.hpp"
 #include "test_cli.hpp"
 
 namespace binpick::control {
@@ -226,6 +227,61 @@ TEST(PosesCsv, EveryFieldIsAStrictNumberAndEveryProblemNamesItsLine) {
     }
   }
   EXPECT_EQ(perception::ParsePosesCsv(head + "5,1,2,3,4,5,6\r\n\n", "p.csv").Size(), 1u);
+}
+
+// The calibration records: numbers as strict as the text readers' (the fuzzer's third find: a
+// float where a stamp belongs was converted to an integer, undefined behaviour), file names
+// that stay in the folder.
+TEST(CalibrationRecords, NumbersAreStrictAndImageNamesStayInTheFolder) {
+  using internal::ParseSweepsJson;
+  using internal::ParseViewsJson;
+  const std::string sphere = R"("sphere": {"centre_planned_mm": [650, 0, 80], "diameter_mm": 30})";
+  EXPECT_NO_THROW(ParseSweepsJson(
+      R"({"sweeps": [{"sweep_begin_ns": 1, "sweep_end_ns": 9}], )" + sphere + "}", "s.json"));
+  const std::vector<std::pair<std::string, std::string>> sweeps = {
+      {R"({"sweeps": [{"sweep_begin_ns": 1, "sweep_end_ns": 9e136}], )" + sphere + "}",
+       "sweep_end_ns: expected an integer"},
+      {R"({"sweeps": [{"sweep_begin_ns": 1, "sweep_end_ns": 18446744073709551615}], )" + sphere +
+           "}",
+       "18446744073709551615 is outside 0 to 9223372036854775807"},
+      {R"({"sweeps": [{"sweep_begin_ns": 9, "sweep_end_ns": 1}], )" + sphere + "}",
+       "must begin, not before 0, before it ends"},
+      {R"({"sweeps": [{"sweep_begin_ns": 1, "sweep_end_ns": 9}], "sphere": {"centre_planned_mm": [650, 0, 80], "diameter_mm": 1e9}})",
+       "diameter_mm: 1000000000 is outside 5 to 500"},
+      {R"({"sweeps": []})", "at least one sweep"},
+  };
+  for (const auto& [text, what] : sweeps) {
+    try {
+      ParseSweepsJson(text, "s.json");
+      ADD_FAILURE() << "accepted: " << text;
+    } catch (const Error& e) {
+      EXPECT_NE(std::string(e.what()).find(what), std::string::npos) << e.what();
+    }
+  }
+  const std::string pose = R"("X_BaseFlange": {"xyz_mm": [700, 0, 600], "abc_deg": [0, 90, 0]})";
+  const auto views = [&](const std::string& board, const std::string& image, const std::string& p) {
+    return R"({"board": )" + board + R"(, "views": [{"image": ")" + image + R"(", )" + p + "}]}";
+  };
+  const std::string board = R"({"inner_cols": 11, "inner_rows": 8, "square_mm": 15})";
+  EXPECT_EQ(ParseViewsJson(views(board, "view_00.png", pose), "v.json").images.size(), 1u);
+  const std::vector<std::pair<std::string, std::string>> bad_views = {
+      {views(R"({"inner_cols": 1e20, "inner_rows": 8, "square_mm": 15})", "v.png", pose),
+       "inner_cols: expected an integer"},
+      {views(R"({"inner_cols": 11, "inner_rows": 800, "square_mm": 15})", "v.png", pose),
+       "inner_rows: 800 is outside 3 to 100"},
+      {views(board, "../../etc/passwd", pose), "is not a file name in the folder"},
+      {views(board, "v.png",
+             R"("X_BaseFlange": {"xyz_mm": [1e30, 0, 600], "abc_deg": [0, 90, 0]})"),
+       "not within 10000 mm"},
+  };
+  for (const auto& [text, what] : bad_views) {
+    try {
+      ParseViewsJson(text, "v.json");
+      ADD_FAILURE() << "accepted: " << text;
+    } catch (const Error& e) {
+      EXPECT_NE(std::string(e.what()).find(what), std::string::npos) << e.what();
+    }
+  }
 }
 
 }  // namespace

@@ -275,5 +275,19 @@ TEST(KrlParser, WhatIsNotAModuleIsOneProblemThatSaysWhatItIs) {
   EXPECT_NE(missing.errors[0].find("no such file"), std::string::npos) << missing.errors[0];
 }
 
+// Numbers past a double's or KRL's INT range are problems with their line (the fuzzer's second
+// find: 1E999 escaped as std::out_of_range from the lexer).
+TEST(KrlParser, ANumberOutOfRangeIsAProblemWithItsLine) {
+  const ParseResult real = Parse("DEF t()\nDECL REAL X\nX = 5E1155555\nEND\n", "r.src");
+  ASSERT_FALSE(real.errors.empty());
+  EXPECT_EQ(real.errors[0], "r.src:3: the number 5E1155555 is out of range");
+  const ParseResult integer = Parse("DEF t()\nDECL INT N\nN = 3000000000\nEND\n", "i.src");
+  ASSERT_FALSE(integer.errors.empty());
+  EXPECT_EQ(integer.errors[0],
+            "i.src:3: the integer 3000000000 is outside KRL's INT range (-2147483648 to "
+            "2147483647)");
+  EXPECT_TRUE(Parse("DEF t()\nDECL INT N\nN = 2147483647\nEND\n", "ok.src").Ok());
+}
+
 }  // namespace
 }  // namespace binpick::krl
