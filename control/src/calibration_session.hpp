@@ -113,7 +113,8 @@ struct ViewsRecord {
 };
 ViewsRecord ParseViewsJson(std::string_view text, const std::string& name);
 /// What sweeps.json says: the sweep windows (pose clock; each before it ends, after the one
-/// before) and the sphere (its planned centre within 10 m, its diameter 5 to 500 mm).
+/// before) and, for the scanner's sweeps, the sphere (its planned centre within 10 m, its
+/// diameter 5 to 500 mm; the time offset's sweeps cross an edge and have none).
 struct SweepsRecord {
   nlohmann::json record;
   std::vector<std::pair<hw::Timestamp, hw::Timestamp>> windows;

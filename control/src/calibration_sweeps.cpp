@@ -151,12 +151,15 @@ SweepsRecord ParseSweepsJson(std::string_view text, const std::string& name) {
         throw Error(where + "the sweep begins before the one before ends");
       s.windows.emplace_back(hw::Timestamp(b), hw::Timestamp(e));
     }
-    const nlohmann::json& c = s.record.at("sphere").at("centre_planned_mm");
-    if (!c.is_array() || c.size() != 3) throw Error("sphere: centre_planned_mm takes 3 numbers");
-    for (std::size_t i = 0; i < 3; ++i)
-      if (!c[i].is_number() || !(std::abs(c[i].get<double>()) <= 1e4))
-        throw Error("sphere: centre_planned_mm is not 3 numbers within 10000 mm of the base");
-    JsonReal(s.record.at("sphere"), "diameter_mm", 5, 500, "sphere");
+    // The scanner's sweeps are over a sphere; the time offset's over an edge (no sphere).
+    if (s.record.contains("sphere")) {
+      const nlohmann::json& c = s.record.at("sphere").at("centre_planned_mm");
+      if (!c.is_array() || c.size() != 3) throw Error("sphere: centre_planned_mm takes 3 numbers");
+      for (std::size_t i = 0; i < 3; ++i)
+        if (!c[i].is_number() || !(std::abs(c[i].get<double>()) <= 1e4))
+          throw Error("sphere: centre_planned_mm is not 3 numbers within 10000 mm of the base");
+      JsonReal(s.record.at("sphere"), "diameter_mm", 5, 500, "sphere");
+    }
   } catch (const nlohmann::json::exception& e) {
     throw Error(name + ": " + e.what());
   } catch (const Error& e) {
