@@ -35,6 +35,11 @@ if(BINPICK_SANITIZE)
   target_compile_options(binpick_flags INTERFACE -fsanitize=${BINPICK_SANITIZE}
                                                  -fno-omit-frame-pointer)
   target_link_options(binpick_flags INTERFACE -fsanitize=${BINPICK_SANITIZE})
+  if(CMAKE_CXX_COMPILER_ID STREQUAL "GNU")
+    # GCC 12's -Wmaybe-uninitialized is wrong under the sanitizers inside libstdc++'s
+    # std::function (CLI11's regex): the main build keeps the warning as an error.
+    target_compile_options(binpick_flags INTERFACE -Wno-maybe-uninitialized)
+  endif()
 endif()
 if(BINPICK_FUZZ)
   # Coverage for libFuzzer in every binpick library; the targets link the fuzzer's main.
