@@ -37,7 +37,8 @@ class Files : public ::testing::Test {
 };
 
 TEST_F(Files, AFullDeviceIsAnErrorNamingTheFileNotAWrite) {
-  if (!std::filesystem::exists("/dev/full")) GTEST_SKIP() << "no /dev/full on this machine";
+  // Linux always has /dev/full (Debian 12 is the project's platform): its absence is a failure.
+  ASSERT_TRUE(std::filesystem::exists("/dev/full"));
   try {
     WriteFileWhole("/dev/full", std::string(100000, 'x'));
     ADD_FAILURE() << "a write to /dev/full succeeded";

@@ -27,12 +27,18 @@ int FreePort() {
   return ntohs(a.sin_port);
 }
 
-TEST(DryRun, AConnectedControllerIsReportedWithItsPoseAndStatus) {
+// The twin's cell with the KUKA driver listening on loopback for a controller from 127.0.0.1.
+hw::CellConfig KukaOnLoopback() {
   hw::CellConfig cfg = hw::LoadCellConfig(BINPICK_SCENES_DIR "/cell.yaml");
   cfg.robot.backend = hw::RobotBackend::kKuka;
   cfg.robot.kuka.listen_address = "127.0.0.1";
   cfg.robot.kuka.controller_address = "127.0.0.1";
   cfg.robot.kuka.port = FreePort();
+  return cfg;
+}
+
+TEST(DryRun, AConnectedControllerIsReportedWithItsPoseAndStatus) {
+  const hw::CellConfig cfg = KukaOnLoopback();
   hw::test::FakeController controller;
   controller.connect_attempts = 150;  // 3 s: the dry run starts listening after it
   controller.Start(cfg.robot.kuka.port);
@@ -53,11 +59,7 @@ TEST(DryRun, AConnectedControllerIsReportedWithItsPoseAndStatus) {
 
 // A controller that connects and sends only garbage is not "no controller connected".
 TEST(DryRun, AControllerThatConnectsButSendsGarbageIsNamedAsSuch) {
-  hw::CellConfig cfg = hw::LoadCellConfig(BINPICK_SCENES_DIR "/cell.yaml");
-  cfg.robot.backend = hw::RobotBackend::kKuka;
-  cfg.robot.kuka.listen_address = "127.0.0.1";
-  cfg.robot.kuka.controller_address = "127.0.0.1";
-  cfg.robot.kuka.port = FreePort();
+  const hw::CellConfig cfg = KukaOnLoopback();
   hw::test::FakeController controller;
   controller.only_garbage = true;
   controller.connect_attempts = 150;
