@@ -60,8 +60,7 @@ int Clear(CliContext& ctx, const ClearArgs& a) {
     return ClearCell(ctx, cfg, a.report,
                      std::chrono::milliseconds(std::lround(a.robot_wait_s * 1e3)));
   }
-  const std::filesystem::path out = PrepareOutputFolder(a.report);
-  ClearPictures pictures(cfg, out);
+  ClearPictures pictures(cfg, a.report, ctx.err);
   const auto wall0 = std::chrono::steady_clock::now();
   TwinCellOptions to;
   to.pile = a;
@@ -131,8 +130,10 @@ int Clear(CliContext& ctx, const ClearArgs& a) {
   const int in_boat = tally.in_boat;
   const int lost = tally.lost;
   const int collisions = tally.collisions;
-  cell->world.WriteTopViewPng(out / "final_state.png");
-  cell->world.WriteOverviewPng(out / "final_overview.png");
+  pictures.Write("final_state.png",
+                 [&](const std::filesystem::path& f) { cell->world.WriteTopViewPng(f); });
+  pictures.Write("final_overview.png",
+                 [&](const std::filesystem::path& f) { cell->world.WriteOverviewPng(f); });
   const double wall_s =
       std::chrono::duration<double>(std::chrono::steady_clock::now() - wall0).count();
   const bool success = r.cleared && in_collector == initial && lost == 0;
@@ -148,6 +149,7 @@ int Clear(CliContext& ctx, const ClearArgs& a) {
        {"pellets_in_collector", in_collector},
        {"pellets_left", in_boat},
        {"pellets_in_tube", tally.in_tube},
+       {"pellets_at_tube_mouth", tally.at_mouth},
        {"pellets_lost", lost},
        {"lost_pellets", tally.lost_pellets},
        {"collisions", collisions},
@@ -164,7 +166,7 @@ int Clear(CliContext& ctx, const ClearArgs& a) {
                                          1e3},
        {"kuka_link", kuka_json},
        {"pictures", pictures.List()}});
-  WriteText(out / "report.json", report.dump(2) + "\n");
+  const std::filesystem::path report_json = pictures.Commit(report.dump(2) + "\n");
   char line[300];
   std::snprintf(line, sizeof line,
                 "%s: %d of %d pellets in the collector, %d left, %d lost; %d picks of %d "
@@ -174,8 +176,10 @@ int Clear(CliContext& ctx, const ClearArgs& a) {
                 r.attempts, r.scans, collisions, sim_s,
                 r.pellets_removed > 0 ? r.total_s / r.pellets_removed : 0.0, wall_s);
   ctx.out << line;
+  if (tally.at_mouth > 0)
+    ctx.out << tally.at_mouth << " pellet(s) on the tube's mouth or jammed in it\n";
   if (!r.cleared) ctx.err << "stopped: " << r.stop_reason << "\n";
-  ctx.out << "report: " << (out / "report.json").string() << "\n";
+  ctx.out << "report: " << report_json.string() << "\n";
   return success ? 0 : 1;
 }
 

@@ -83,8 +83,7 @@ int ClearCell(CliContext& ctx, const hw::CellConfig& cfg, const std::string& rep
                "them. Calibrate first (see the README)\n";
     return kExitBadConfig;
   }
-  const std::filesystem::path out = PrepareOutputFolder(report);
-  ClearPictures pictures(cfg, out);
+  ClearPictures pictures(cfg, report, ctx.err);
 
   std::unique_ptr<Rig> rig;
   try {
@@ -119,13 +118,13 @@ int ClearCell(CliContext& ctx, const hw::CellConfig& cfg, const std::string& rep
                 std::chrono::duration<double>(std::chrono::steady_clock::now() - wall0).count()},
                {"kuka_link", KukaLinkJson(robot)},
                {"pictures", pictures.List()}});
-  WriteText(out / "report.json", json.dump(2) + "\n");
+  const std::filesystem::path report_json = pictures.Commit(json.dump(2) + "\n");
   rig.reset();  // the devices down: the robot first
   ctx.out << (r.cleared ? "cleared" : "NOT cleared") << ": " << r.pellets_removed
           << " pellets placed; " << r.picks << " picks of " << r.attempts << " attempts, "
           << r.scans << " scans\n";
   if (!r.cleared) ctx.err << "stopped: " << r.stop_reason << "\n";
-  ctx.out << "report: " << (out / "report.json").string() << "\n";
+  ctx.out << "report: " << report_json.string() << "\n";
   return r.cleared ? kExitOk : kExitFailure;
 }
 

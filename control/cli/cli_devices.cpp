@@ -129,7 +129,10 @@ int CameraGrab(CliContext& ctx, const std::string& config, const std::string& ou
                "scenes/site-example.yaml)\n";
     return kExitBadConfig;
   }
-  auto camera = MakeCamera(cfg);
+  // --timeout-ms bounds the opening too (the longer of it and 1 s), not only the frame's wait.
+  hw::CellConfig bounded = cfg;
+  bounded.camera.basler.timeout = std::chrono::milliseconds(timeout_ms);
+  auto camera = MakeCamera(bounded);
   camera->Configure();
   camera->Activate();
   const hw::Image image = camera->Grab(std::chrono::milliseconds(timeout_ms));

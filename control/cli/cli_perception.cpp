@@ -18,6 +18,7 @@
 #include <binpick/control/cli.hpp>
 #include <binpick/hw/cell_config.hpp>
 #include <binpick/hw/errors.hpp>
+#include <binpick/hw/files.hpp>
 #include <binpick/perception/cloud.hpp>
 #include <binpick/perception/detect.hpp>
 #include <binpick/perception/fusion.hpp>
@@ -51,7 +52,8 @@ int EvalPerception(CliContext& ctx, const EvalOptions& o) {
   // The twin as built (its sensors where the truth has them); perception uses cfg.
   const hw::CellConfig truth_cfg = o.twin_truth.empty() ? cfg : hw::LoadCellConfig(o.twin_truth);
   const bool fusion = o.fusion.value_or(cfg.perception.fusion);
-  const std::filesystem::path out = PrepareOutputFolder(o.out);
+  hw::OutputSet outputs(o.out, {"eval_perception.json"});  // the old one goes first
+  const std::filesystem::path out = outputs.Folder();
   const double diameter = cfg.pellet.diameter_m;
   Score without;  // the scan alone
   Score with;     // fused with the image
@@ -131,7 +133,8 @@ int EvalPerception(CliContext& ctx, const EvalOptions& o) {
       {"per_scene", per_scene},
   };
   report.update(ScoreJson(s));
-  WriteText(out / "eval_perception.json", report.dump(2) + "\n");
+  WriteText(outputs.Stage("eval_perception.json"), report.dump(2) + "\n");
+  outputs.Commit();
   char table[900];
   std::snprintf(table, sizeof table,
                 "perception over %d scenes (seeds %llu..%llu, %d-%d pellets, %d layers), fusion "

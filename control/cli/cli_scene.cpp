@@ -12,6 +12,7 @@
 #include <binpick/control/cli.hpp>
 #include <binpick/hw/cell_config.hpp>
 #include <binpick/hw/errors.hpp>
+#include <binpick/hw/files.hpp>
 #include <binpick/twin/cell_world.hpp>
 
 #include "commands.hpp"
@@ -27,7 +28,9 @@ struct SceneOptions : PileArgs {
 
 int Scene(CliContext& ctx, const SceneOptions& o) {
   const hw::CellConfig cfg = hw::LoadCellConfig(o.config);
-  const std::filesystem::path out = PrepareOutputFolder(o.out);
+  // Together or not at all; an earlier run's files go first.
+  hw::OutputSet outputs(o.out, {"ground_truth.json", "scene.xml", "overview.png", "classes.png"});
+  const std::filesystem::path out = outputs.Folder();
 
   const auto start = std::chrono::steady_clock::now();
   const twin::CellWorld world = MakePile(cfg, o, ctx.err);
@@ -36,10 +39,11 @@ int Scene(CliContext& ctx, const SceneOptions& o) {
 
   const std::vector<twin::PelletTruth> truths = world.Truth();  // ray casts: once
   const nlohmann::json truth = TruthJson(world, truths, cfg, o.seed, o.pellets, o.layers);
-  WriteText(out / "ground_truth.json", truth.dump(2) + "\n");
-  WriteText(out / "scene.xml", world.Mjcf());
-  world.WriteOverviewPng(out / "overview.png");
-  world.WriteTopViewPng(out / "classes.png");
+  WriteText(outputs.Stage("ground_truth.json"), truth.dump(2) + "\n");
+  WriteText(outputs.Stage("scene.xml"), world.Mjcf());
+  world.WriteOverviewPng(outputs.Stage("overview.png"));
+  world.WriteTopViewPng(outputs.Stage("classes.png"));
+  outputs.Commit();
 
   int counts[3] = {0, 0, 0};
   int outside = 0;

@@ -45,6 +45,10 @@ struct Overloaded : F... {
 };
 template <class... F>
 Overloaded(F...) -> Overloaded<F...>;
+
+// The tube's mouth counts as clear when its rim's edge is found on this fraction of the rays at
+// least, when it is first located (a clear mouth in the twin: the edge on all of them).
+constexpr double kClearMouthRays = 0.9;
 }  // namespace
 
 std::string Describe(const CellEvent& e) {
@@ -225,7 +229,16 @@ struct CellController::Impl {
       std::snprintf(within, sizeof within, "%.1f", cfg.tube.mouth_uncertainty_m * 1e3);
       return event::Fault{"the tube's mouth was not found within " + std::string(within) +
                           " mm of its nominal position: " + m.why_not +
-                          "; check the tube and tube.X_BaseTube"};
+                          "; check that nothing lies on the mouth, then the tube and "
+                          "tube.X_BaseTube"};
+    }
+    // Clear at the start too: a pellet left on the mouth hides part of its rim, and every later
+    // check compares with this view.
+    const int rays = perception::TubeSearchOptions{}.rays;
+    if (m.edge_points < kClearMouthRays * rays) {
+      return event::Fault{"the tube's mouth is not clear: its edge was found on " +
+                          std::to_string(m.edge_points) + " of " + std::to_string(rays) +
+                          " rays (something lies on it or sticks out of it); clear the tube"};
     }
     mouth = m.centre_Base;
     planner.SetTubeMouth(mouth);
@@ -233,12 +246,13 @@ struct CellController::Impl {
     tube_reference_edges = m.edge_points;
     report.tube_mouth_Base = mouth;
     report.tube_offset_m = m.offset_m;
-    char line[160];
+    char line[224];
     std::snprintf(
         line, sizeof line,
-        "tube mouth at X %.2f Y %.2f mm, %.2f mm from nominal (bore %.2f mm, fit %.3f mm)",
-        mouth.x() * 1e3, mouth.y() * 1e3, m.offset_m * 1e3, 2 * m.radius_m * 1e3,
-        m.fit_rms_m * 1e3);
+        "tube mouth at X %.2f Y %.2f mm, %.2f mm from nominal (bore %.2f mm, fit %.3f mm, its "
+        "edge on %d of %d rays)",
+        mouth.x() * 1e3, mouth.y() * 1e3, m.offset_m * 1e3, 2 * m.radius_m * 1e3, m.fit_rms_m * 1e3,
+        m.edge_points, rays);
     Log(line);
     return event::Done{};
   }
@@ -270,7 +284,7 @@ struct CellController::Impl {
       if (observer.tube_checked) observer.tube_checked(image, m, change, problem.empty());
     });
     if (!problem.empty()) {
-      return event::Fault{placement_pending ? problem + " after the last drop" : problem};
+      return event::Fault{placement_pending ? "after the last drop, " + problem : problem};
     }
     if (placement_pending) {
       ++report.placements_confirmed;
@@ -535,6 +549,42 @@ struct CellController::Impl {
     return event::Fault{"no action in state " + std::string(ToString(s))};
   }
 
+  // A run that stops with a pellet on the cup puts it back into the boat where it was picked
+  // (the one place known to be free and reachable from above), so that no pellet leaves the boat
+  // except into the tube: not when the operator stopped the run, nor when the robot cannot take
+  // a command (a fault, the link lost). Says what became of the pellet ("" when none was held).
+  std::string PutBackHeldPellet() {
+    const hw::RobotState s = dev.robot.LatestState();
+    if (!grasp) return "";
+    if (last_move.status == hw::CommandStatus::kDisconnected) {
+      // The last state the PC has is from before the link went: it may not show the seal.
+      return s.vacuum ? "a pellet is still on the cup: the link to the robot is lost; take it "
+                        "off by hand"
+                      : "the link to the robot is lost with a pick under way: a pellet may be on "
+                        "the cup; look before the program is restarted";
+    }
+    if (!s.vacuum) return "";
+    if (stop_requested) return "a pellet is still on the cup (the run was stopped on request)";
+    if (s.fault) {
+      return "a pellet is still on the cup: the robot cannot put it back (status " +
+             std::to_string(s.status) + "); take it off by hand";
+    }
+    hw::Pose X = grasp->X_BaseTcp_grasp;
+    X.translation().z() += options.put_back_clearance_m;
+    const hw::CommandResult r =
+        Move(hw::DropCommand{X, cfg.robot.speeds.approach_m}, &report.motion_s);
+    if (!r.Ok()) {
+      return "a pellet is still on the cup: putting it back into the boat failed: " + r.detail +
+             "; take it off by hand";
+    }
+    if (dev.robot.LatestState().vacuum) {
+      return "a pellet may still be on the cup: the vacuum switch is on after putting it back";
+    }
+    report.held_pellet_put_back = true;
+    return "the pellet on the cup was put back into the boat at " + hw::FormatKuka(hw::ToKuka(X)) +
+           ", where it was picked";
+  }
+
   ClearReport Run() {
     start_s = Now();
     report.fusion = cfg.perception.fusion;
@@ -550,6 +600,8 @@ struct CellController::Impl {
       if (const auto* f = std::get_if<event::Fault>(&e)) {
         report.stop_reason = stop_requested ? "stopped on request (" + f->why + ")" : f->why;
         Log("stopped in " + std::string(ToString(state)) + ": " + f->why);
+        report.held_pellet_at_stop = PutBackHeldPellet();
+        if (!report.held_pellet_at_stop.empty()) Log(report.held_pellet_at_stop);
       } else if (next == CellState::kStopped) {
         report.stop_reason = "event '" + Describe(e) + "' in state " +
                              std::string(ToString(state)) + " is not expected";

@@ -4,7 +4,7 @@
 #include <array>
 #include <cmath>
 #include <cstdio>
-#include <fstream>
+#include <iterator>
 
 #include <binpick/hw/errors.hpp>
 #include <binpick/hw/files.hpp>
@@ -14,19 +14,6 @@
 #include "pictures.hpp"
 
 namespace binpick::control::internal {
-
-std::filesystem::path PrepareOutputFolder(const std::string& folder) {
-  const std::filesystem::path out(folder);
-  std::error_code error;
-  std::filesystem::create_directories(out, error);
-  const std::filesystem::path probe = out / ".binpick_write_test";
-  if (error || !std::ofstream(probe)) {
-    throw binpick::Error("cannot write to the output folder '" + out.string() +
-                         "': " + (error ? error.message() : std::string("permission denied")));
-  }
-  std::filesystem::remove(probe, error);
-  return out;
-}
 
 void WriteText(const std::filesystem::path& file, const std::string& text) {
   hw::WriteFileWhole(file, text);
@@ -40,40 +27,51 @@ const char* const kPictures[] = {
 
 }  // namespace
 
-ClearPictures::ClearPictures(const hw::CellConfig& config, std::filesystem::path folder)
-    : config_(config), folder_(std::move(folder)) {
-  for (const char* stale : kPictures) {
-    std::error_code ignored;
-    std::filesystem::remove(folder_ / stale, ignored);
+ClearPictures::ClearPictures(const hw::CellConfig& config, std::filesystem::path folder,
+                             std::ostream& err)
+    : config_(config), err_(err) {
+  std::vector<std::string> names(std::begin(kPictures), std::end(kPictures));
+  names.push_back("report.json");
+  names.push_back("last_scan.ply");
+  outputs_ = std::make_unique<hw::OutputSet>(std::move(folder), std::move(names));
+}
+
+ClearPictures::~ClearPictures() {
+  if (!committed_) {
+    err_ << "binpick clear: the run did not finish: nothing written to "
+         << outputs_->Folder().string() << "\n";
   }
-  for (const char* stale : {"report.json", "last_scan.ply"}) {
-    std::error_code ignored;
-    std::filesystem::remove(folder_ / stale, ignored);
-  }
+}
+
+void ClearPictures::Write(const std::string& name,
+                          const std::function<void(const std::filesystem::path&)>& f) {
+  f(outputs_->Stage(name));
+  if (std::find(written_.begin(), written_.end(), name) == written_.end()) written_.push_back(name);
 }
 
 ClearObserver ClearPictures::Observer() {
   ClearObserver o;
   o.first_scan = [this](const perception::Cloud& cloud, const perception::DetectResult& d,
                         const hw::Image& image, const perception::CameraModel&) {
-    WriteDetectionPng(cloud, d, config_, folder_ / "first_scan_detections.png");
-    hw::WriteGreyPng(image, folder_ / "first_image.png");
+    Write("first_scan_detections.png",
+          [&](const std::filesystem::path& f) { WriteDetectionPng(cloud, d, config_, f); });
+    Write("first_image.png", [&](const std::filesystem::path& f) { hw::WriteGreyPng(image, f); });
   };
   o.scanned = [this](const perception::Cloud& cloud, const perception::DetectResult& d) {
     last_cloud_ = cloud;
     last_detections_ = d;
   };
   o.tube_located = [this](const hw::Image& image, const perception::TubeMouth& m) {
-    WriteTubePng(image, m, folder_ / "tube_mouth.png");
+    Write("tube_mouth.png", [&](const std::filesystem::path& f) { WriteTubePng(image, m, f); });
   };
   o.tube_checked = [this](const hw::Image& image, const perception::TubeMouth& m,
                           const perception::ImageChange& change, bool clear) {
     // The last view of the tube, and the changes in it (white) when it was not clear.
-    WriteTubePng(image, m, folder_ / "tube_last_view.png");
+    Write("tube_last_view.png", [&](const std::filesystem::path& f) { WriteTubePng(image, m, f); });
     if (!clear && !change.mask.empty()) {
       hw::Image mask = image;
       mask.pixels = change.mask;
-      hw::WriteGreyPng(mask, folder_ / "tube_change.png");
+      Write("tube_change.png", [&](const std::filesystem::path& f) { hw::WriteGreyPng(mask, f); });
     }
   };
   return o;
@@ -81,15 +79,27 @@ ClearObserver ClearPictures::Observer() {
 
 void ClearPictures::Finish(bool success) {
   if (last_cloud_.Size() == 0) return;
-  WriteDetectionPng(last_cloud_, last_detections_, config_, folder_ / "last_scan_detections.png");
-  if (!success) perception::WritePly(last_cloud_, folder_ / "last_scan.ply");
+  Write("last_scan_detections.png", [&](const std::filesystem::path& f) {
+    WriteDetectionPng(last_cloud_, last_detections_, config_, f);
+  });
+  if (!success) {
+    Write("last_scan.ply",
+          [&](const std::filesystem::path& f) { perception::WritePly(last_cloud_, f); });
+  }
 }
 
 nlohmann::json ClearPictures::List() const {
   nlohmann::json pictures = nlohmann::json::array();
   for (const char* p : kPictures)
-    if (std::filesystem::exists(folder_ / p)) pictures.push_back(p);
+    if (std::find(written_.begin(), written_.end(), p) != written_.end()) pictures.push_back(p);
   return pictures;
+}
+
+std::filesystem::path ClearPictures::Commit(const std::string& report_json) {
+  hw::WriteFileWhole(outputs_->Stage("report.json"), report_json);
+  outputs_->Commit();
+  committed_ = true;
+  return outputs_->Final("report.json");
 }
 
 std::function<void(const ClearReport&, CellState)> ProgressLines(
@@ -121,6 +131,9 @@ nlohmann::json KukaLinkJson(const hw::KukaRobot& robot) {
           {"answered", s.answered},
           {"malformed", s.malformed},
           {"silences", s.silences},
+          {"gaps", s.gaps},
+          {"longest_gap_ms", s.longest_gap.count()},
+          {"documents_skipped", s.skipped},
           {"refused_peers", s.refused_peers},
           {"answer_latency_us", {{"p50", us(l.p50)}, {"p99", us(l.p99)}, {"max", us(l.max)}}}};
 }
@@ -146,6 +159,8 @@ nlohmann::json ControllerReportJson(const ClearReport& r) {
           {"grasps_rejected", r.grasps_rejected},
           {"tilted_grasps", r.tilted_grasps},
           {"robot_faults", r.robot_faults},
+          {"held_pellet_at_stop", r.held_pellet_at_stop},
+          {"held_pellet_put_back", r.held_pellet_put_back},
           {"scans", r.scans},
           {"hypotheses", r.hypotheses},
           {"hypotheses_dropped_by_disturbance", r.hypotheses_dropped},

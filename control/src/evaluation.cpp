@@ -171,6 +171,9 @@ ClearingTally TallyClearing(const std::vector<twin::PelletTruth>& truth,
       case twin::PelletLocation::kTube:
         ++t.in_tube;
         break;
+      case twin::PelletLocation::kMouth:
+        ++t.at_mouth;
+        break;
       case twin::PelletLocation::kLost: {
         ++t.lost;
         const Eigen::Vector3d c = p.X_BasePellet.translation() * 1e3;

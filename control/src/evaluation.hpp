@@ -61,6 +61,7 @@ struct ClearingTally {
   int in_collector = 0;
   int in_boat = 0;  // in the boat or still held
   int in_tube = 0;
+  int at_mouth = 0;  // on the tube's mouth or jammed in it
   int lost = 0;
   nlohmann::json lost_pellets = nlohmann::json::array();    // id, position_mm
   int collisions = 0;                                       // with the fixed cell

@@ -2,9 +2,15 @@
 #include <atomic>
 #include <chrono>
 #include <cmath>
+#include <condition_variable>
 #include <cstring>
+#include <exception>
 #include <functional>
+#include <memory>
+#include <mutex>
 #include <string>
+#include <thread>
+#include <utility>
 
 #include <arv.h>
 #include <spdlog/spdlog.h>
@@ -78,7 +84,58 @@ struct GigECamera::Impl {
                       " answered discovery (seen: " + (seen.empty() ? "none" : seen) + ")");
   }
 
+  // Opens the camera on a worker thread and waits for it at most `limit` (the longer of
+  // camera.basler.timeout_ms and 1 s): a camera that answers discovery but not its register
+  // reads would otherwise hold the caller for Aravis's GVCP timeouts and retries, one read after
+  // another. A worker still opening after the limit is left to finish on its own objects, which
+  // it then lets go of; this camera stays closed.
   void Open() {
+    const auto limit =
+        std::max<std::chrono::milliseconds>(config.basler.timeout, std::chrono::milliseconds(1000));
+    struct Attempt {
+      std::mutex mutex;
+      std::condition_variable finished;
+      bool done = false;
+      bool abandoned = false;
+      std::exception_ptr error;
+    };
+    auto attempt = std::make_shared<Attempt>();
+    auto worker = std::make_shared<Impl>();
+    worker->name = name;
+    worker->config = config;
+    worker->clock = clock;
+    std::thread([attempt, worker] {
+      std::exception_ptr error;
+      try {
+        worker->OpenHere();
+      } catch (...) {
+        error = std::current_exception();
+      }
+      std::lock_guard lock(attempt->mutex);
+      attempt->done = true;
+      attempt->error = error;
+      if (attempt->abandoned) worker->Release();  // nobody takes it any more
+      attempt->finished.notify_all();
+    }).detach();
+    std::unique_lock lock(attempt->mutex);
+    if (!attempt->finished.wait_for(lock, limit, [&] { return attempt->done; })) {
+      attempt->abandoned = true;
+      throw TimeoutError(name + ": the camera at " + Where() + " did not finish opening within " +
+                         std::to_string(limit.count()) +
+                         " ms (camera.basler.timeout_ms): it answers discovery but not, or too "
+                         "slowly, its register reads");
+    }
+    if (attempt->error) std::rethrow_exception(attempt->error);
+    camera = std::exchange(worker->camera, nullptr);
+    stream = std::exchange(worker->stream, nullptr);
+    info = worker->info;
+    control_lost = false;
+    lost_handler = g_signal_connect(arv_camera_get_device(camera), "control-lost",
+                                    G_CALLBACK(&Impl::OnControlLost), this);
+  }
+
+  // Open's work, on the calling thread; the control-lost handler is connected by Open.
+  void OpenHere() {
     const std::string target = Locate();
     GError* error = nullptr;
     camera = arv_camera_new(target.c_str(), &error);
@@ -99,9 +156,6 @@ struct GigECamera::Impl {
       Release();
       throw;
     }
-    control_lost = false;
-    lost_handler = g_signal_connect(arv_camera_get_device(camera), "control-lost",
-                                    G_CALLBACK(&Impl::OnControlLost), this);
   }
 
   void Check(GError*& error, const std::string& what) const {

@@ -8,6 +8,7 @@
 #include <cstdio>
 #include <cstring>
 #include <mutex>
+#include <optional>
 #include <thread>
 #include <vector>
 
@@ -106,6 +107,9 @@ struct KukaRobot::Impl {
   // The link's counters: atomics, so that the cycle thread never blocks on them and never loses a
   // count to a busy lock.
   std::atomic<std::uint64_t> connections_{0}, refused_peers_{0}, silences_{0}, overflows_{0};
+  // Gaps: a <Rob> more than 2.5 cycles after the one before (on the cell clock), the longest one.
+  std::atomic<std::uint64_t> gaps_{0};
+  std::atomic<std::int64_t> longest_gap_ns_{0};
   std::atomic<std::uint64_t> frames_{0}, answered_{0}, empty_frames_{0}, malformed_{0}, skipped_{0},
       ipoc_backwards_{0}, send_failures_{0};
 
@@ -290,6 +294,8 @@ void KukaRobot::Serve(int client, const std::string& peer) {
   auto last_frame = std::chrono::steady_clock::now();
   bool first = true;
   std::uint64_t last_ipoc = 0;
+  std::optional<Timestamp> last_received;  // of the last answered <Rob>, on the cell clock
+  const auto gap_limit = std::chrono::duration_cast<Timestamp>(impl_->config_.link.cycle * 5) / 2;
   while (impl_->running_) {
     pollfd p{client, POLLIN, 0};
     const int ready = ::poll(&p, 1, 5);
@@ -341,6 +347,19 @@ void KukaRobot::Serve(int client, const std::string& peer) {
     if (!have) continue;
     first = false;
     last_frame = now;
+    if (last_received && received - *last_received > gap_limit) {
+      // The link was down (or the controller stalled) and is back: what it held came at once.
+      const Timestamp gap = received - *last_received;
+      ++impl_->gaps_;
+      impl_->longest_gap_ns_ =
+          std::max<std::int64_t>(impl_->longest_gap_ns_.load(),
+                                 std::chrono::duration_cast<std::chrono::nanoseconds>(gap).count());
+      Event(true, "no <Rob> from %s for %.0f ms (%.1f cycles), then the link came back",
+            peer.c_str(), std::chrono::duration<double, std::milli>(gap).count(),
+            std::chrono::duration<double>(gap).count() /
+                std::chrono::duration<double>(impl_->config_.link.cycle).count());
+    }
+    last_received = received;
     if (newest.ipoc <= last_ipoc && last_ipoc != 0) {
       ++impl_->ipoc_backwards_;
       Event(true, "IPOC %llu after %llu: not increasing",
@@ -424,6 +443,9 @@ KukaLinkStats KukaRobot::LinkStats() const {
   s.connections = impl_->connections_.load();
   s.refused_peers = impl_->refused_peers_.load();
   s.silences = impl_->silences_.load();
+  s.gaps = impl_->gaps_.load();
+  s.longest_gap = std::chrono::duration_cast<std::chrono::milliseconds>(
+      std::chrono::nanoseconds(impl_->longest_gap_ns_.load()));
   s.overflows = impl_->overflows_.load();
   return s;
 }

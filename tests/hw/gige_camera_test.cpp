@@ -5,12 +5,21 @@
 // ((x + y + f) mod 255) * (1 + gain + log10(exposure_us / 10000)), clipped to 0..255
 // (Aravis 0.8.26, arvfakecamera.c).
 #include <algorithm>
+#include <atomic>
+#include <chrono>
 #include <cmath>
+#include <cstring>
 #include <memory>
 #include <string>
+#include <thread>
 
+#include <arpa/inet.h>
 #include <arv.h>
 #include <gtest/gtest.h>
+#include <netinet/in.h>
+#include <poll.h>
+#include <sys/socket.h>
+#include <unistd.h>
 
 #include <binpick/hw/errors.hpp>
 #include <binpick/hw/gige_camera.hpp>
@@ -269,6 +278,107 @@ TEST_F(GigECameraTest, ATimeoutWhenTheCameraStopsAndRecoveryWhenItComesBack) {
   EXPECT_GE(camera->Stats().timeouts, 1u);
   camera->Deactivate();
   camera->Cleanup();
+}
+
+// A GigE Vision device that answers discovery and then nothing: a camera that freezes while it
+// is opened (a firmware hang, a switch that passes broadcasts but drops the control channel).
+class FrozenCamera {
+ public:
+  explicit FrozenCamera(const char* address) {
+    fd_ = ::socket(AF_INET, SOCK_DGRAM, 0);
+    sockaddr_in a{};
+    a.sin_family = AF_INET;
+    a.sin_port = htons(3956);
+    ::inet_pton(AF_INET, address, &a.sin_addr);
+    bound_ = fd_ >= 0 && ::bind(fd_, reinterpret_cast<sockaddr*>(&a), sizeof a) == 0;
+    ip_ = a.sin_addr.s_addr;
+    if (bound_) thread_ = std::thread([this] { Serve(); });
+  }
+  ~FrozenCamera() {
+    running_ = false;
+    if (thread_.joinable()) thread_.join();
+    if (fd_ >= 0) ::close(fd_);
+  }
+  bool Bound() const { return bound_; }
+  int Discoveries() const { return discoveries_; }
+  int Ignored() const { return ignored_; }
+
+ private:
+  void Serve() {
+    while (running_) {
+      pollfd p{fd_, POLLIN, 0};
+      if (::poll(&p, 1, 50) <= 0) continue;
+      unsigned char in[1500];
+      sockaddr_in from{};
+      socklen_t len = sizeof from;
+      const ssize_t n = ::recvfrom(fd_, in, sizeof in, 0, reinterpret_cast<sockaddr*>(&from), &len);
+      if (n < 8 || in[0] != 0x42) continue;
+      const int command = in[2] << 8 | in[3];
+      if (command != 0x0002) {  // anything but DISCOVERY_CMD: no answer, ever
+        ++ignored_;
+        continue;
+      }
+      ++discoveries_;
+      // DISCOVERY_ACK: status 0, answer 0x0003, 248 bytes of the bootstrap registers.
+      unsigned char out[8 + 248] = {};
+      out[2] = 0x00;
+      out[3] = 0x03;
+      out[4] = 0x00;
+      out[5] = 0xF8;
+      out[6] = in[6];
+      out[7] = in[7];
+      unsigned char* r = out + 8;
+      r[1] = 1;  // version 1.2
+      r[3] = 2;
+      r[4] = 0x80;  // big endian device
+      const unsigned char mac[6] = {0x00, 0x30, 0x53, 0x01, 0x02, 0x03};
+      std::memcpy(r + 0x0A, mac, 6);
+      r[0x13] = 0x07;
+      r[0x17] = 0x04;
+      std::memcpy(r + 0x24, &ip_, 4);  // network order, as on the wire
+      const std::uint32_t mask = htonl(0xFF000000u);
+      std::memcpy(r + 0x34, &mask, 4);
+      std::strcpy(reinterpret_cast<char*>(r + 0x48), "Basler");
+      std::strcpy(reinterpret_cast<char*>(r + 0x68), "acA1300-30gm");
+      std::strcpy(reinterpret_cast<char*>(r + 0x88), "frozen");
+      std::strcpy(reinterpret_cast<char*>(r + 0xD8), "FROZEN01");
+      ::sendto(fd_, out, sizeof out, 0, reinterpret_cast<sockaddr*>(&from), len);
+    }
+  }
+
+  int fd_ = -1;
+  bool bound_ = false;
+  std::uint32_t ip_ = 0;
+  std::atomic<bool> running_{true};
+  std::atomic<int> discoveries_{0}, ignored_{0};
+  std::thread thread_;
+};
+
+TEST(GigECameraOpen, ACameraThatFreezesWhileOpeningFailsWithinTheTimeout) {
+  FrozenCamera frozen("127.0.0.2");
+  ASSERT_TRUE(frozen.Bound()) << "UDP 3956 on 127.0.0.2 is taken";
+  CameraConfig config;
+  config.backend = CameraBackend::kBasler;
+  config.basler.address = "127.0.0.2";
+  config.basler.timeout = std::chrono::milliseconds(1500);
+  GigECamera camera("camera", config, std::make_shared<SteadyClock>());
+  const auto t0 = std::chrono::steady_clock::now();
+  try {
+    camera.Configure();
+    FAIL() << "a camera that never answers a register read was opened";
+  } catch (const TimeoutError& e) {
+    EXPECT_NE(std::string(e.what()).find("did not finish opening within 1500 ms"),
+              std::string::npos)
+        << e.what();
+  } catch (const DeviceError& e) {
+    // Aravis gave up by itself first: allowed, as long as it was within the bound.
+    SUCCEED() << e.what();
+  }
+  const double waited_s =
+      std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  EXPECT_LT(waited_s, 1.5 + 0.5);  // the bound, and a little for the thread's start
+  EXPECT_GE(frozen.Ignored(), 1);  // Aravis opens an address without discovery: reads, unanswered
+  EXPECT_EQ(camera.State(), LifecycleState::kUnconfigured);
 }
 
 }  // namespace

@@ -17,6 +17,7 @@
 #include <binpick/hw/errors.hpp>
 #include <binpick/hw/kuka_robot.hpp>
 #include <binpick/twin/controller_arm.hpp>
+#include <binpick/twin/virtual_controller.hpp>
 
 #include "clear_output.hpp"
 #include "test_config.hpp"
@@ -39,6 +40,7 @@ struct Outcome {
   int collector = 0;
   int boat = 0;
   int lost = 0;
+  int mouth = 0;  // on the tube's mouth or jammed in it
   int fixed_collisions = 0;
 };
 
@@ -50,6 +52,7 @@ Outcome Where(internal::TwinCell& cell) {
     o.boat +=
         t.location == twin::PelletLocation::kBoat || t.location == twin::PelletLocation::kHeld;
     o.lost += t.location == twin::PelletLocation::kLost;
+    o.mouth += t.location == twin::PelletLocation::kMouth;
   }
   for (const twin::Collision& c : cell.Collisions())
     o.fixed_collisions += c.other_geom.rfind("pellet_", 0) != 0;
@@ -103,6 +106,37 @@ TEST(ClearCommand, ClearsASeeded20PelletBoatWithNothingLostAndNoCollision) {
                               "final_state.png", "final_overview.png"}) {
     EXPECT_TRUE(std::filesystem::exists(out / picture)) << picture;
   }
+  std::filesystem::remove_all(out);
+}
+
+TEST(ClearCommand, ARunThatFailsLeavesNoneOfItsOutputsAndNoneOfAnEarlierRunsAndSaysSo) {
+  const auto out = TempDir("failed");
+  std::filesystem::create_directories(out);
+  // What an earlier run left, and a file that is not the run's (it stays).
+  for (const char* old : {"report.json", "first_image.png", "final_state.png", "notes.txt"})
+    std::ofstream(out / old) << "earlier\n";
+  // The KUKA twin's program does not load: the run fails after the outputs were set up.
+  const std::filesystem::path krl = out / "Broken.src";
+  std::ofstream(krl) << "DEF Broken()\n  PTP {A1 0\nEND\n";
+  std::ostringstream o;
+  std::ostringstream e;
+  int code = kExitOk;
+  try {
+    code = RunCli({"clear", "--pellets", "3", "--seed", "1", "--robot", "kuka-twin", "--krl",
+                   krl.string(), "--report", out.string()},
+                  o, e);
+  } catch (const std::exception& ex) {
+    code = -1;  // RunCli reports errors itself; either way the run failed
+    e << ex.what();
+  }
+  EXPECT_NE(code, kExitOk) << o.str() << e.str();
+  EXPECT_NE(e.str().find("nothing written to " + out.string()), std::string::npos) << e.str();
+  for (const char* gone : {"report.json", "first_image.png", "final_state.png"})
+    EXPECT_FALSE(std::filesystem::exists(out / gone)) << gone;
+  EXPECT_TRUE(std::filesystem::exists(out / "notes.txt"));
+  for (const auto& entry : std::filesystem::directory_iterator(out))
+    EXPECT_EQ(entry.path().filename().string().rfind(".binpick-staging", 0), std::string::npos)
+        << entry.path();
   std::filesystem::remove_all(out);
 }
 
@@ -217,6 +251,83 @@ TEST(KukaTwinFaults, APelletDroppedOnTheWayStopsTheProgramAtOnceAndIsFoundAgain)
   EXPECT_EQ(o.collector, 3);
   EXPECT_EQ(o.lost, 0);
   EXPECT_EQ(o.fixed_collisions, 0);
+}
+
+// The RSI link goes down while the first pick lifts its pellet, for `cycles` cycles, then comes
+// back (the observer runs on the controller's thread).
+int CutTheLinkInTheFirstPick(internal::TwinCell& cell, int cycles, std::atomic<bool>* done) {
+  twin::VirtualController* vkrc = cell.Controller();
+  return cell.Arm().AddCycleObserver([&cell, vkrc, cycles, done](const hw::RobotState& s) {
+    if (*done || !s.vacuum) return;
+    if (cell.Robot().LatestState().status != static_cast<int>(hw::kuka::Command::kPick)) return;
+    vkrc->CutLink(cycles);
+    *done = true;
+  });
+}
+
+TEST(KukaTwinFaults, AnRsiLinkThatDropsBrieflyInAPickComesBackAndTheBoatIsCleared) {
+  auto cell = MakeCell(3, 12, 1, {}, internal::TwinRobot::kKukaTwin);
+  ASSERT_NE(cell->Controller(), nullptr);
+  // 6 cycles (72 ms): within the program's MAX_LATE_PACKAGES (10) and the driver's silence (10
+  // cycles). TCP delivers the held-back <Rob>s at once when the link is back.
+  std::atomic<bool> done{false};
+  const int handle = CutTheLinkInTheFirstPick(*cell, 6, &done);
+  CellController controller(Config(), {cell->Robot(), cell->Camera(), cell->Scanner()});
+  const ClearReport r = controller.Run();
+  cell->Arm().RemoveCycleObserver(handle);
+  ASSERT_TRUE(done);
+  EXPECT_TRUE(r.cleared) << r.stop_reason;
+  // Both sides saw it: the controller counted the late answers, the driver the gap, and the
+  // report's link section says so.
+  EXPECT_GE(cell->Controller()->LateAnswers(), 6);
+  const hw::KukaLinkStats link = cell->Kuka()->LinkStats();
+  EXPECT_GE(link.gaps, 1u);
+  EXPECT_GE(link.longest_gap.count(), 6 * 12);
+  EXPECT_LT(link.longest_gap.count(), 10 * 12);
+  EXPECT_GE(link.skipped, 5u);  // the backlog, answered by its newest document only
+  const nlohmann::json j = internal::KukaLinkJson(*cell->Kuka());
+  EXPECT_GE(j.at("gaps").get<int>(), 1);
+  EXPECT_GE(j.at("longest_gap_ms").get<int>(), 6 * 12);
+  const Outcome o = Where(*cell);
+  EXPECT_EQ(o.collector, 3);
+  EXPECT_EQ(o.lost, 0);
+  EXPECT_EQ(o.fixed_collisions, 0);
+}
+
+TEST(KukaTwinFaults, AnRsiLinkDownPastTheLateLimitStopsTheArmWithThePelletStillOnTheCup) {
+  auto cell = MakeCell(3, 12, 1, {}, internal::TwinRobot::kKukaTwin);
+  // 40 cycles (480 ms): past MAX_LATE_PACKAGES, the controller stops the program (ERX) and the
+  // arm where it is; the driver sees the link lost. When the network is back the program is not
+  // running: nothing moves until it is restarted at the pendant.
+  std::atomic<bool> done{false};
+  const int handle = CutTheLinkInTheFirstPick(*cell, 40, &done);
+  CellController controller(Config(), {cell->Robot(), cell->Camera(), cell->Scanner()});
+  const ClearReport r = controller.Run();
+  cell->Arm().RemoveCycleObserver(handle);
+  ASSERT_TRUE(done);
+  EXPECT_FALSE(r.cleared);
+  EXPECT_NE(r.stop_reason.find("pick"), std::string::npos) << r.stop_reason;
+  EXPECT_NE(r.stop_reason.find("the link to the controller was lost"), std::string::npos)
+      << r.stop_reason;
+  EXPECT_EQ(r.pellets_removed, 0);
+  // What became of the pellet on the cup is in the report: it cannot be put back without a link.
+  EXPECT_FALSE(r.held_pellet_put_back);
+  EXPECT_NE(r.held_pellet_at_stop.find("the link to the robot is lost"), std::string::npos)
+      << r.held_pellet_at_stop;
+  const nlohmann::json j = internal::ControllerReportJson(r);
+  EXPECT_EQ(j.at("held_pellet_at_stop").get<std::string>(), r.held_pellet_at_stop);
+  // The controller's own word for it, as a KRC2 shows it.
+  const hw::Joints q_stopped = cell->world.ArmJoints();
+  const Outcome o = Where(*cell);
+  EXPECT_NE(cell->ControllerOutcome().find("ERX"), std::string::npos) << cell->ControllerOutcome();
+  // The arm held still (half a second later, where it stopped) and nothing left the boat.
+  EXPECT_LT((cell->world.ArmJoints() - q_stopped).cwiseAbs().maxCoeff(), 1e-6);
+  EXPECT_EQ(o.boat, 3);  // two in it, one on the cup above it
+  EXPECT_EQ(o.lost, 0);
+  EXPECT_EQ(o.fixed_collisions, 0);
+  // The link back, the controller is not: a command is refused with the reason.
+  const hw::CommandResult again = cell->Robot().Execute(hw::HomeCommand{}, 2s);
+  EXPECT_EQ(again.status, hw::CommandStatus::kDisconnected) << again.detail;
 }
 
 TEST(KukaTwinFaults, ATouchOfTheBoatWallStopsTheArmAndTheProgram) {
@@ -340,6 +451,126 @@ TEST(ClearFaults, APelletKnockedByAPickIsSeenInTheImageAndNotPickedWhereItWas) {
   const Outcome o = Where(*cell);
   EXPECT_EQ(o.collector, 12);
   EXPECT_EQ(o.fixed_collisions, 0);
+}
+
+// A pellet lying across the tube's mouth, its ends on the rim (it is longer than the bore is wide):
+// it covers the bore.
+hw::Pose AcrossTheMouth(const internal::TwinCell& cell) {
+  const hw::TubeConfig& tube = cell.world_config.tube;
+  const double r = cell.world_config.pellet.diameter_m / 2;
+  // Axis along the tube's x, resting on the rim.
+  const Eigen::Matrix3d R =
+      Eigen::AngleAxisd(M_PI / 2, Eigen::Vector3d::UnitY()).toRotationMatrix();
+  return tube.X_BaseTube * hw::MakePose(Eigen::Vector3d(0, 0, r + 0.0002), R);
+}
+
+TEST(ClearFaults, ATubeMouthBlockedFromTheStartStopsBeforeAnyPick) {
+  auto cell = MakeCell(4, 3, 1);
+  cell->world.PlacePellet(0, AcrossTheMouth(*cell));
+  cell->world.Step(2.0);                                             // it comes to rest there
+  ASSERT_EQ(cell->world.Location(0), twin::PelletLocation::kMouth);  // on it, not in the bore
+  CellController controller(Config(), {cell->Robot(), cell->Camera(), cell->Scanner()});
+  const ClearReport r = controller.Run();
+  EXPECT_FALSE(r.cleared);
+  // Covered, the bore is not found or its rim not whole: either way the reason names the mouth
+  // and what to look for.
+  EXPECT_NE(r.stop_reason.find("the tube's mouth"), std::string::npos) << r.stop_reason;
+  EXPECT_TRUE(r.stop_reason.find("not clear") != std::string::npos ||
+              r.stop_reason.find("nothing lies on the mouth") != std::string::npos)
+      << r.stop_reason;
+  EXPECT_EQ(r.attempts, 0);
+  EXPECT_TRUE(r.held_pellet_at_stop.empty()) << r.held_pellet_at_stop;
+  const Outcome o = Where(*cell);
+  EXPECT_EQ(o.boat, 3);  // the other three where they were
+  EXPECT_EQ(o.collector, 0);
+  EXPECT_EQ(o.fixed_collisions, 0);
+}
+
+TEST(ClearFaults, ATubeMouthBlockedDuringTheRunStopsAndPutsTheHeldPelletBack) {
+  auto cell = MakeCell(5, 8, 1);
+  // While the second pick lifts its pellet, another pellet of the boat lands across the mouth
+  // (as if the first had bounced back onto it): the check at the tube's view, with the second
+  // pellet on the cup, finds the mouth not clear.
+  int picks_seen = 0;
+  bool lifted = false;
+  int blocker = -1;
+  const int handle = cell->Arm().AddCycleObserver([&](const hw::RobotState& s) {
+    const bool lifting = s.vacuum && s.status == static_cast<int>(hw::kuka::Command::kPick);
+    if (lifting && !lifted && ++picks_seen == 2 && blocker < 0) {
+      for (int i = 0; i < cell->world.PelletCount() && blocker < 0; ++i)
+        if (i != cell->world.HeldPellet() && cell->world.Location(i) == twin::PelletLocation::kBoat)
+          blocker = i;
+      cell->world.PlacePellet(blocker, AcrossTheMouth(*cell));
+    }
+    lifted = lifting;
+  });
+  CellController controller(Config(), {cell->Robot(), cell->Camera(), cell->Scanner()});
+  const ClearReport r = controller.Run();
+  cell->Arm().RemoveCycleObserver(handle);
+  ASSERT_GE(blocker, 0);
+  EXPECT_FALSE(r.cleared);
+  EXPECT_NE(r.stop_reason.find("the tube's mouth"), std::string::npos) << r.stop_reason;
+  EXPECT_NE(r.stop_reason.find("after the last drop"), std::string::npos) << r.stop_reason;
+  EXPECT_EQ(r.pellets_removed, 1);
+  // The pellet on the cup is not dropped onto the blocked mouth: it goes back into the boat.
+  EXPECT_TRUE(r.held_pellet_put_back) << r.held_pellet_at_stop;
+  const nlohmann::json j = internal::ControllerReportJson(r);
+  EXPECT_TRUE(j.at("held_pellet_put_back").get<bool>());
+  EXPECT_NE(j.at("held_pellet_at_stop").get<std::string>().find("put back into the boat"),
+            std::string::npos);
+  EXPECT_FALSE(cell->Robot().LatestState().fault);
+  const Outcome o = Where(*cell);
+  EXPECT_EQ(cell->world.Location(blocker), twin::PelletLocation::kMouth);  // still on it
+  EXPECT_EQ(o.collector, 1);
+  EXPECT_EQ(o.boat, 3);   // the two never picked and the one put back
+  EXPECT_EQ(o.mouth, 1);  // the one the test put there
+  EXPECT_EQ(o.lost, 0);
+  EXPECT_EQ(o.fixed_collisions, 0);
+}
+
+TEST(ClearFaults, APelletThatSlipsInTheCupJamsAtTheMouthAndTheNextCheckStopsTheRun) {
+  auto cell = MakeCell(3, 5, 1);
+  // On the way to the tube with the first pellet, it slips 3 mm across the cup's face and the
+  // cup keeps its seal: nothing on the cell can see it (the camera does not see the cup). Dropped
+  // off the axis, the real tube catches it on its mouth (0.5 mm of clearance); the check at the
+  // tube's view before the next drop finds the mouth not clear and stops, the pellet then on the
+  // cup put back into the boat.
+  bool slipped = false;
+  const int handle = cell->Arm().AddCycleObserver([&](const hw::RobotState& s) {
+    if (slipped || !s.vacuum || s.status != static_cast<int>(hw::kuka::Command::kCameraPose))
+      return;
+    const int held = cell->world.HeldPellet();
+    if (held < 0) return;
+    // Across the pellet's axis (a slip along it would not move the axis off the tube's).
+    const Eigen::Vector3d axis_Tcp =
+        cell->world.TcpPose().linear().transpose() * cell->world.PelletPose(held).linear().col(2);
+    Eigen::Vector2d across(-axis_Tcp.y(), axis_Tcp.x());
+    if (across.norm() < 0.3) across = Eigen::Vector2d::UnitX();  // standing: any way is across
+    cell->world.SlipHeldPellet(0.003 * across.normalized());
+    slipped = true;
+  });
+  CellController controller(Config(), {cell->Robot(), cell->Camera(), cell->Scanner()});
+  const ClearReport r = controller.Run();
+  cell->Arm().RemoveCycleObserver(handle);
+  ASSERT_TRUE(slipped);
+  EXPECT_FALSE(r.cleared);
+  EXPECT_NE(r.stop_reason.find("the tube's mouth"), std::string::npos) << r.stop_reason;
+  EXPECT_NE(r.stop_reason.find("after the last drop"), std::string::npos) << r.stop_reason;
+  EXPECT_EQ(r.placements_confirmed, 0);
+  EXPECT_TRUE(r.held_pellet_put_back) << r.held_pellet_at_stop;
+  const Outcome o = Where(*cell);
+  EXPECT_EQ(o.mouth, 1);  // the slipped one, where the tube caught it
+  EXPECT_EQ(o.boat, 2);   // the one never picked and the one put back
+  EXPECT_EQ(o.collector, 0);
+  EXPECT_EQ(o.lost, 0);
+  EXPECT_EQ(o.fixed_collisions, 0);
+}
+
+TEST(CellWorld, APelletCanSlipOnlyWhileHeld) {
+  auto cell = MakeCell(1, 5, 1);
+  EXPECT_THROW(cell->world.SlipHeldPellet(Eigen::Vector2d(0.001, 0)), Error);
+  EXPECT_THROW(cell->world.PlacePellet(0, hw::Pose(Eigen::Matrix4d::Constant(NAN))), Error);
+  EXPECT_THROW(cell->world.PlacePellet(7, hw::Pose::Identity()), Error);
 }
 
 // A camera that answers a few frames and then no more.

@@ -73,7 +73,7 @@ TEST(SceneCommand, UnwritableOutputFolderFailsBeforeSimulating) {
   std::ostringstream e;
   EXPECT_EQ(RunCli({"scene", "--pellets", "5", "--out", "/proc/binpick_cannot_be_here"}, o, e),
             kExitFailure);
-  EXPECT_NE(e.str().find("cannot write to the output folder '/proc/binpick_cannot_be_here'"),
+  EXPECT_NE(e.str().find("cannot make the output folder /proc/binpick_cannot_be_here"),
             std::string::npos)
       << e.str();
   EXPECT_EQ(e.str().find("settling"), std::string::npos);  // nothing was simulated

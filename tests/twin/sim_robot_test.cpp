@@ -292,9 +292,9 @@ INSTANTIATE_TEST_SUITE_P(
     Tube, TubeRelease,
     ::testing::Values(TubeDrop{0, 0, PelletLocation::kCollector},  // coaxial: falls through
                       TubeDrop{0.3, 1, PelletLocation::kCollector},
-                      TubeDrop{10, 0, PelletLocation::kLost},   // on the rim: off it
-                      TubeDrop{4, 0, PelletLocation::kLost},    // lands on the rim
-                      TubeDrop{0, 40, PelletLocation::kLost}),  // tilted: jams or falls off
+                      TubeDrop{10, 0, PelletLocation::kLost},    // on the rim: off it
+                      TubeDrop{4, 0, PelletLocation::kMouth},    // lands on the rim
+                      TubeDrop{0, 40, PelletLocation::kMouth}),  // tilted: jams in the mouth
     [](const ::testing::TestParamInfo<TubeDrop>& drop) {
       return "offset" + std::to_string(static_cast<int>(drop.param.offset_mm * 10)) +
              "tenthmm_tilt" + std::to_string(static_cast<int>(drop.param.tilt_deg)) + "deg";

@@ -49,6 +49,8 @@ std::string_view ToString(PelletLocation location) {
       return "tube";
     case PelletLocation::kCollector:
       return "collector";
+    case PelletLocation::kMouth:
+      return "mouth";
     case PelletLocation::kLost:
       return "lost";
   }
@@ -531,6 +533,41 @@ void CellWorld::PushPellet(int id, const Eigen::Vector3d& velocity_mps) {
   if (p.retired || id == w.held) return;
   if (p.asleep) w.Wake(p);
   for (int j = 0; j < 3; ++j) w.data->qvel[p.dof + j] = velocity_mps[j];
+}
+
+void CellWorld::PlacePellet(int id, const hw::Pose& X_BasePellet) {
+  Impl& w = *impl_;
+  if (id < 0 || id >= PelletCount()) throw Error("twin: no pellet " + std::to_string(id));
+  if (!X_BasePellet.matrix().allFinite()) throw Error("twin: a pellet's pose must be finite");
+  Impl::Pellet& p = w.pellets[static_cast<std::size_t>(id)];
+  if (p.retired || id == w.held) throw Error("twin: pellet " + std::to_string(id) + " is not free");
+  if (p.asleep) w.Wake(p);
+  mjtNum* q = w.data->qpos + p.qpos;
+  for (int j = 0; j < 3; ++j) q[j] = X_BasePellet.translation()[j];
+  const Eigen::Quaterniond r(X_BasePellet.linear());
+  q[3] = r.w();
+  q[4] = r.x();
+  q[5] = r.y();
+  q[6] = r.z();
+  std::fill_n(w.data->qvel + p.dof, 6, 0.0);
+  mj_forward(w.model.get(), w.data.get());
+}
+
+void CellWorld::SlipHeldPellet(const Eigen::Vector2d& shift_m) {
+  Impl& w = *impl_;
+  if (w.held < 0) throw Error("twin: no pellet on the cup to slip");
+  if (!shift_m.allFinite()) throw Error("twin: a slip must be finite");
+  Impl::Pellet& p = w.pellets[static_cast<std::size_t>(w.held)];
+  // The weld's pellet position in the TCP frame, and the pellet itself with it: the weld then
+  // holds it where it slipped to, with no jolt that would tear the seal.
+  mjtNum* eq = w.model->eq_data + mjNEQDATA * p.weld;
+  eq[3] += shift_m.x();
+  eq[4] += shift_m.y();
+  const mjData* d = w.data.get();
+  const hw::Pose X_BaseTcp = internal::PoseFrom(d->xpos + 3 * w.tcp_body, d->xmat + 9 * w.tcp_body);
+  const Eigen::Vector3d moved = X_BaseTcp.linear() * Eigen::Vector3d(shift_m.x(), shift_m.y(), 0);
+  for (int j = 0; j < 3; ++j) w.data->qpos[p.qpos + j] += moved[j];
+  mj_forward(w.model.get(), w.data.get());
 }
 
 int CellWorld::AsleepCount() const {

@@ -30,6 +30,13 @@ PelletLocation CellWorld::Location(int id) const {
       p_Tube.z() >= -tube.length_m) {
     return PelletLocation::kTube;
   }
+  // Resting on the mouth (across it, or jammed with its lower end in the bore): the centre over
+  // the bore and no higher than a pellet lying or standing on the rim.
+  if (std::hypot(p_Tube.x(), p_Tube.y()) <= tube.inner_diameter_m / 2 && p_Tube.z() > 0.0 &&
+      p_Tube.z() <= PelletHalfDiagonal(w.config.pellet) + 0.001 &&
+      w.Speed(w.pellets[static_cast<std::size_t>(id)]) < 0.05) {  // not falling through it
+    return PelletLocation::kMouth;
+  }
   const double collector_top = -tube.length_m - kCollectorGap;
   if (std::abs(p_Tube.x()) <= kCollectorWidth / 2 && std::abs(p_Tube.y()) <= kCollectorWidth / 2 &&
       p_Tube.z() <= collector_top && p_Tube.z() >= collector_top - kCollectorDepth) {

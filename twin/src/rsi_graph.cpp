@@ -5,6 +5,7 @@
 #include <cstdio>
 #include <cstring>
 #include <filesystem>
+#include <utility>
 
 #include <arpa/inet.h>
 #include <netinet/in.h>
@@ -259,7 +260,14 @@ bool RsiGraph::CountLate(bool late, std::string* why) {
 bool RsiGraph::Exchange(const hw::Kr5Kinematics& kinematics, const hw::Joints& q, std::string* why,
                         std::chrono::steady_clock::time_point cycle_began) {
   ++ipoc_;
-  const std::string text = FormatRob(kinematics, q);
+  std::string text = FormatRob(kinematics, q);
+  if (outage_left_ > 0) {
+    // The link is down: what is written waits in the socket's queue; no answer can come.
+    --outage_left_;
+    held_back_ += text;
+    return CountLate(true, why);
+  }
+  if (!held_back_.empty()) text = std::exchange(held_back_, {}) + text;  // the backlog, then this
   if (::send(fd_, text.data(), text.size(), MSG_NOSIGNAL) != static_cast<ssize_t>(text.size())) {
     *why = "the PC closed the RSI connection";
     return false;

@@ -60,6 +60,11 @@ class RsiGraph {
   int PcCommand() const { return pc_command_; }
   /// Drops the link (the program ended, or the Ethernet object was deleted).
   void Close();
+  /// A network outage for the next `cycles` exchanges (fault injection): the <Rob> documents are
+  /// written but reach the PC only when the link is back, all at once as TCP delivers what it
+  /// held; no answer arrives meanwhile, so each of those cycles counts late, and past the limit
+  /// the program stops as on a KRC. The PC's values hold (RSI's HOLDON) while it lasts.
+  void CutLink(int cycles) { outage_left_ = cycles; }
 
  private:
   struct Object {
@@ -111,6 +116,8 @@ class RsiGraph {
   hw::rsi::Framer framer_{"</Sen>"};
   std::uint64_t ipoc_ = 1000;
   int late_in_row_ = 0;
+  int outage_left_ = 0;
+  std::string held_back_;  // <Rob> documents written during an outage, not yet delivered
   int pc_command_ = 0;
 };
 

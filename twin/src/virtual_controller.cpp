@@ -265,6 +265,7 @@ bool VirtualController::Cycle() {
     m.in[m.o.vacuum_in] = suction;
   }
   if (m.rsi.Running()) {
+    if (const int cut = cut_link_.exchange(0); cut > 0) m.rsi.CutLink(cut);
     std::string why;
     const int before = m.rsi.LateInRow();
     const bool ok = m.rsi.Exchange(m.kinematics, m.q, &why,

@@ -93,6 +93,9 @@ struct ClearOptions {
   /// the scene counts as largely disturbed (rescan).
   double large_disturbance_pellets = 3.0;
   double tube_view_height_m = 0.2;  // the camera above the mouth
+  /// A run that stops with a pellet on the cup puts it back where it was picked, the cup this
+  /// much above its grasp pose at the release.
+  double put_back_clearance_m = 0.003;
   perception::DetectOptions detect;
   /// Used when the configuration's perception.fusion is on: each scan's detections refined with
   /// the reference image taken at the camera home pose right after the scan.
@@ -120,6 +123,10 @@ struct ClearReport {
   bool fusion = false;                   // perception.fusion: detections refined with the image
   perception::FusionStats fusion_stats;  // over all scans, when fusion is on
   int robot_faults = 0;                  // robot faults other than a pellet lost in transit
+  /// A stopped run and the pellet it had on the cup: "" none; else what became of it (put back
+  /// into the boat where it was picked, or still on the cup and why).
+  std::string held_pellet_at_stop;
+  bool held_pellet_put_back = false;
   // Time on the cell clock, s.
   double scan_s = 0.0;
   double perception_s = 0.0;  // wall time of perception (detect, and fusion when on), s

@@ -27,6 +27,8 @@ struct KukaLinkStats {
   std::uint64_t overflows = 0;       // garbage longer than the framing buffer
   std::uint64_t silences = 0;        // the controller went quiet: the link was closed
   std::uint64_t send_failures = 0;   // an answer that could not be sent whole
+  std::uint64_t gaps = 0;            // a <Rob> more than 2.5 cycles after the one before
+  std::chrono::milliseconds longest_gap{0};  // the longest such gap (cell clock)
 };
 
 /// Answer latency of the cycle thread (from the read that completed a <Rob> to its <Sen> sent):

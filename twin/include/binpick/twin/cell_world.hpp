@@ -42,7 +42,8 @@ enum class PelletLocation {
   kHeld,       // on the suction cup
   kTube,       // inside the guide tube's bore, on its way down (or stuck)
   kCollector,  // in the collector below the tube: placed
-  kLost,       // anywhere else: on the floor, the table, the tube's rim, a boat wall
+  kMouth,      // on the tube's mouth or jammed in it, blocking it (neither placed nor lost yet)
+  kLost,       // anywhere else: on the floor, the table, a boat wall
 };
 
 std::string_view ToString(PelletLocation location);
@@ -238,6 +239,14 @@ class CellWorld {
   /// Sets a pellet moving (it wakes): a knock, for tests of what the cell notices. A pellet on the
   /// cup or in the collector is left alone. Throws binpick::Error for a bad id or velocity.
   void PushPellet(int id, const Eigen::Vector3d& velocity_mps);
+  /// Puts a pellet at rest at a pose (it wakes): something left where it should not be, such as
+  /// a pellet across the tube's mouth, for tests of what the cell notices. Not the pellet on the
+  /// cup nor one in the collector; throws binpick::Error for a bad id or pose.
+  void PlacePellet(int id, const hw::Pose& X_BasePellet);
+  /// The pellet on the cup slips: it shifts across the cup's face by `shift_m` (TCP frame x and
+  /// y; z is ignored) and the cup keeps its seal. Throws binpick::Error when none is held or the
+  /// shift is not finite.
+  void SlipHeldPellet(const Eigen::Vector2d& shift_m);
   /// Pellets asleep now (0 when PhysicsOptions::sleep is off).
   int AsleepCount() const;
 

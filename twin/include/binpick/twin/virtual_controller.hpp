@@ -87,6 +87,9 @@ class VirtualController final : public krl::Machine {
   std::string Outcome() const;
   int LateAnswers() const { return late_total_.load(); }
   hw::Joints Joints() const;
+  /// Fault injection: the network between the controller and the PC goes down for the next
+  /// `cycles` cycles and comes back (RsiGraph::CutLink says what each side sees). Any thread.
+  void CutLink(int cycles) { cut_link_ = cycles; }
 
   // krl::Machine
   bool Cycle() override;
@@ -109,6 +112,7 @@ class VirtualController final : public krl::Machine {
   std::thread thread_;
   std::atomic<bool> stop_{false};
   std::atomic<int> late_total_{0};
+  std::atomic<int> cut_link_{0};
   std::string stopped_;
   double time_s_ = 0.0;
   std::chrono::steady_clock::time_point next_tick_{};
