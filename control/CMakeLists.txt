@@ -3,6 +3,7 @@
 # write (report, pictures, configuration edits). The `binpick` command line is cli/ (binpick_cli).
 add_library(binpick_control
   src/boat_scan.cpp
+  src/campaign.cpp
   src/calibration_session.cpp
   src/calibration_sweeps.cpp
   src/calibration_views.cpp
@@ -60,8 +61,8 @@ target_link_libraries(binpick_cli
   PRIVATE binpick_flags binpick::drivers binpick::krl CLI11::CLI11 spdlog::spdlog
           nlohmann_json::nlohmann_json)
 if(BINPICK_WITH_TWIN)
-  target_sources(binpick_cli PRIVATE cli/twin_commands.cpp cli/cli_clear.cpp cli/cli_perception.cpp
-                                     cli/cli_scan.cpp cli/cli_scene.cpp)
+  target_sources(binpick_cli PRIVATE cli/twin_commands.cpp cli/cli_campaign.cpp cli/cli_clear.cpp
+                                     cli/cli_perception.cpp cli/cli_scan.cpp cli/cli_scene.cpp)
   target_link_libraries(binpick_cli PRIVATE binpick::twin)
 else()
   target_sources(binpick_cli PRIVATE cli/cell_commands.cpp)

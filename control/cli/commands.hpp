@@ -53,6 +53,8 @@ void AddScanCommand(CLI::App& app, CliContext& ctx);
 void AddPerceptionCommands(CLI::App& app, CliContext& ctx);
 void AddClearCommand(CLI::App& app, CliContext& ctx);
 void AddKrlCommands(CLI::App& app, CliContext& ctx);
+/// campaign plan|run|merge: seeded jobs as a manifest, run one at a time, merged into one table.
+void AddCampaignCommands(CLI::App& app, CliContext& ctx);
 /// detect: perception on a saved scan (no twin needed).
 void AddDetectCommand(CLI::App& app, CliContext& ctx);
 /// calibrate camera|hand-eye|scanner|time-offset: on the twin (in builds with it) or the cell.

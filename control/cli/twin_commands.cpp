@@ -8,6 +8,7 @@ void AddBuildCommands(CLI::App& app, CliContext& ctx) {
   AddScanCommand(app, ctx);
   AddClearCommand(app, ctx);
   AddPerceptionCommands(app, ctx);
+  AddCampaignCommands(app, ctx);
 }
 
 }  // namespace binpick::control::internal
