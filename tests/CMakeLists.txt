@@ -15,6 +15,7 @@ add_executable(binpick_unit_tests
   hw/pose_test.cpp
   hw/rsi_test.cpp
   hw/scancontrol_test.cpp
+  control/campaign_test.cpp
   control/cell_controller_test.cpp
   control/cli_test.cpp
   control/config_edit_test.cpp
@@ -50,6 +51,7 @@ if(BINPICK_WITH_TWIN)
   add_executable(binpick_twin_tests
     twin/arm_model_test.cpp
     twin/calibrate_command_test.cpp
+    twin/campaign_command_test.cpp
     twin/cell_world_test.cpp
     twin/clear_test.cpp
     twin/dry_run_test.cpp
