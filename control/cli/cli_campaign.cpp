@@ -109,7 +109,12 @@ int RunJob(CliContext& ctx, const std::string& manifest, int index) {
       ctx.err << "binpick campaign run: --index not given and SLURM_ARRAY_TASK_ID not set\n";
       return kExitUsage;
     }
-    index = static_cast<int>(Need(ParseInteger(task, 0, 10000000), "SLURM_ARRAY_TASK_ID"));
+    // A cluster's MaxArraySize bounds an array's indices: ci/campaign submits a long manifest as
+    // several arrays, each told where its indices start.
+    const char* offset = std::getenv("BINPICK_CAMPAIGN_OFFSET");
+    index = static_cast<int>(
+        Need(ParseInteger(task, 0, 10000000), "SLURM_ARRAY_TASK_ID") +
+        (offset ? Need(ParseInteger(offset, 0, 10000000), "BINPICK_CAMPAIGN_OFFSET") : 0));
   }
   if (index < 0 || index >= static_cast<int>(jobs.size())) {
     ctx.err << "binpick campaign run: --index " << index << " is outside 0 to " << jobs.size() - 1
@@ -270,7 +275,8 @@ void AddCampaignCommands(CLI::App& app, CliContext& ctx) {
       "whole");
   run->add_option("--manifest", *manifest, "the manifest")->required();
   run->add_option("--index", *index,
-                  "the job (from 0); default $SLURM_ARRAY_TASK_ID, as in a Slurm job array")
+                  "the job (from 0); default $SLURM_ARRAY_TASK_ID (plus $BINPICK_CAMPAIGN_OFFSET), "
+                  "as in a Slurm job array")
       ->check(CLI::Range(0, 10000000));
   run->callback([&ctx, manifest, index] {
     Guarded(ctx, [&ctx, manifest, index] { return RunJob(ctx, *manifest, *index); })();
