@@ -289,13 +289,26 @@ void AddCampaignCommands(CLI::App& app, CliContext& ctx) {
       "merge",
       "Read every job's result and write campaign.md, campaign.json and campaign.png; "
       "exit 1 when jobs are missing or failed (they are named)");
-  merge->add_option("--manifest", *merge_manifest, "the manifest")->required();
+  auto merge_dir = std::make_shared<std::string>();
+  merge->add_option("dir", *merge_dir,
+                    "a campaign's folder: its manifest.jsonl, and the table written there");
+  merge->add_option("--manifest", *merge_manifest, "the manifest (default DIR/manifest.jsonl)");
   merge->add_option("--out", *merge_out, "where the table goes (default: beside the manifest)");
   merge->add_flag("--missing", *missing,
                   "only print the indices missing or failed, comma-separated (for a resume)");
-  merge->callback([&ctx, merge_manifest, merge_out, missing] {
-    Guarded(ctx, [&ctx, merge_manifest, merge_out, missing] {
-      return Merge(ctx, *merge_manifest, *merge_out, *missing);
+  merge->callback([&ctx, merge_manifest, merge_out, missing, merge_dir] {
+    if (merge_manifest->empty() && merge_dir->empty()) {
+      ctx.err << "binpick campaign merge: give the campaign's folder or --manifest\nRun with "
+                 "--help for more information.\n";
+      ctx.exit_code = kExitUsage;
+      return;
+    }
+    const std::string manifest_file =
+        merge_manifest->empty() ? (std::filesystem::path(*merge_dir) / "manifest.jsonl").string()
+                                : *merge_manifest;
+    const std::string out = merge_out->empty() ? *merge_dir : *merge_out;
+    Guarded(ctx, [&ctx, manifest_file, out, missing] {
+      return Merge(ctx, manifest_file, out, *missing);
     })();
   });
 }

@@ -4,7 +4,6 @@
 #include <cmath>
 #include <condition_variable>
 #include <cstring>
-#include <exception>
 #include <functional>
 #include <memory>
 #include <mutex>
@@ -97,7 +96,10 @@ struct GigECamera::Impl {
       std::condition_variable finished;
       bool done = false;
       bool abandoned = false;
-      std::exception_ptr error;
+      // What failed, as text: the exception itself stays on the worker's thread (handing one
+      // object between threads leaves its last release to whichever thread is last).
+      enum class Failure { kNone, kDevice, kTimeout, kOther } failure = Failure::kNone;
+      std::string error;
     };
     auto attempt = std::make_shared<Attempt>();
     auto worker = std::make_shared<Impl>();
@@ -105,15 +107,24 @@ struct GigECamera::Impl {
     worker->config = config;
     worker->clock = clock;
     std::thread([attempt, worker] {
-      std::exception_ptr error;
+      Attempt::Failure failure = Attempt::Failure::kNone;
+      std::string error;
       try {
         worker->OpenHere();
-      } catch (...) {
-        error = std::current_exception();
+      } catch (const TimeoutError& e) {
+        failure = Attempt::Failure::kTimeout;
+        error = e.what();
+      } catch (const DeviceError& e) {
+        failure = Attempt::Failure::kDevice;
+        error = e.what();
+      } catch (const std::exception& e) {
+        failure = Attempt::Failure::kOther;
+        error = e.what();
       }
       std::lock_guard lock(attempt->mutex);
       attempt->done = true;
-      attempt->error = error;
+      attempt->failure = failure;
+      attempt->error = std::move(error);
       if (attempt->abandoned) worker->Release();  // nobody takes it any more
       attempt->finished.notify_all();
     }).detach();
@@ -125,7 +136,16 @@ struct GigECamera::Impl {
                          " ms (camera.basler.timeout_ms): it answers discovery but not, or too "
                          "slowly, its register reads");
     }
-    if (attempt->error) std::rethrow_exception(attempt->error);
+    switch (attempt->failure) {
+      case Attempt::Failure::kNone:
+        break;
+      case Attempt::Failure::kTimeout:
+        throw TimeoutError(attempt->error);
+      case Attempt::Failure::kDevice:
+        throw DeviceError(attempt->error);
+      case Attempt::Failure::kOther:
+        throw Error(attempt->error);
+    }
     camera = std::exchange(worker->camera, nullptr);
     stream = std::exchange(worker->stream, nullptr);
     info = worker->info;

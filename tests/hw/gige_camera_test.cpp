@@ -232,14 +232,17 @@ TEST_F(GigECameraTest, FramesWithMissingPacketsAreReportedAndRetried) {
   GigECameraStats stats = camera->Stats();
   EXPECT_EQ(stats.incomplete_frames, 3u);  // the first try and frame_retries = 2 more
   EXPECT_GT(stats.missing_packets, 0u);
-  // The link heals: the next grab is whole, and the buffers all came back to the pool.
+  // The link heals: the next grab is whole, and the buffers all came back to the pool: six
+  // grabs from a pool of four bring no new underrun. (A slow process - a sanitizer build - may
+  // see underruns before, while the fake streams faster than it takes; they are not counted.)
+  const std::uint64_t underruns_before = stats.stream_underruns;
   fake.SetLostRatio(0.0);
   for (int k = 0; k < 6; ++k) {
     EXPECT_EQ(Mismatches(camera->Grab(std::chrono::milliseconds(2000)), 1.0), 0);
   }
   stats = camera->Stats();
   EXPECT_EQ(stats.frames, 6u);
-  EXPECT_EQ(stats.stream_underruns, 0u);
+  EXPECT_EQ(stats.stream_underruns, underruns_before);
 }
 
 TEST_F(GigECameraTest, ATimeoutWhenTheCameraStopsAndRecoveryWhenItComesBack) {
