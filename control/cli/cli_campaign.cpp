@@ -37,7 +37,7 @@ struct PlanArgs {
   std::vector<std::string> sizes;
   int layers = 1;
   int scenes = 1;
-  std::string config;
+  std::vector<std::string> configs;
   std::string twin_truth;
 };
 
@@ -66,11 +66,11 @@ int Plan(CliContext& ctx, const PlanArgs& a) {
   for (const std::string& size : a.sizes) s.sizes_mm.push_back(ParseSize(size));
   s.layers = a.layers;
   s.scenes = a.scenes;
-  s.config = a.config;
+  s.configs = a.configs;
   s.twin_truth = a.twin_truth;
   s.results = a.results;
   // The configurations load now, not on a node an hour later.
-  hw::LoadCellConfig(a.config);
+  for (const std::string& c : a.configs) hw::LoadCellConfig(c);
   if (!a.twin_truth.empty()) hw::LoadCellConfig(a.twin_truth);
   const std::vector<CampaignJob> jobs = PlanCampaign(s);
   std::string text;
@@ -236,7 +236,7 @@ void AddCampaignCommands(CLI::App& app, CliContext& ctx) {
   campaign->require_subcommand(1);
 
   auto p = std::make_shared<PlanArgs>();
-  p->config = hw::DefaultConfigPath().string();
+  p->configs = {hw::DefaultConfigPath().string()};
   CLI::App* plan = campaign->add_subcommand(
       "plan", "Write the manifest: one line of JSON per job, every size x pellet count x seed");
   plan->add_option("--out", p->out, "the manifest to write")->required();
@@ -262,7 +262,11 @@ void AddCampaignCommands(CLI::App& app, CliContext& ctx) {
   plan->add_option("--scenes", p->scenes, "eval-perception: scenes per job")
       ->check(CLI::Range(1, 1000))
       ->capture_default_str();
-  plan->add_option("--config", p->config, "cell configuration")->capture_default_str();
+  plan->add_option("--config", p->configs,
+                   "cell configurations (each a variant: calibrations, cells; their file names "
+                   "differ)")
+      ->expected(1, 100)
+      ->capture_default_str();
   plan->add_option("--twin-truth", p->twin_truth,
                    "eval-perception: the twin as built (default: the configuration)");
   plan->callback([&ctx, p] { Guarded(ctx, [&ctx, p] { return Plan(ctx, *p); })(); });

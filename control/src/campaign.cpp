@@ -49,7 +49,7 @@ std::string Percent(double fraction) { return Fixed(100.0 * fraction, 1); }
 }  // namespace
 
 std::string CampaignJob::Id() const {
-  std::string id = kind + "-";
+  std::string id = kind + "-" + std::filesystem::path(config).stem().string() + "-";
   id += OwnSize() ? "d" + Mm(diameter_mm) + "x" + Mm(length_mm) : std::string("dcfg");
   id += "-p" + std::to_string(pellets) + "-l" + std::to_string(layers);
   if (kind == "eval-perception") id += "-n" + std::to_string(scenes);
@@ -86,28 +86,36 @@ std::vector<CampaignJob> PlanCampaign(const CampaignSpec& s) {
   if (s.pellets.empty()) throw Error("campaign: no pellet count");
   std::vector<std::pair<double, double>> sizes = s.sizes_mm;
   if (sizes.empty()) sizes.push_back({0.0, 0.0});
-  const std::string config = std::filesystem::absolute(s.config).lexically_normal().string();
+  if (s.configs.empty()) throw Error("campaign: no configuration");
+  std::set<std::string> stems;
+  for (const std::string& c : s.configs)
+    if (!stems.insert(std::filesystem::path(c).stem().string()).second)
+      throw Error("campaign: two configurations named " + std::filesystem::path(c).stem().string() +
+                  " (the file's name goes into each job's id)");
   const std::string truth =
       s.twin_truth.empty() ? ""
                            : std::filesystem::absolute(s.twin_truth).lexically_normal().string();
   const std::filesystem::path results = std::filesystem::absolute(s.results).lexically_normal();
   std::vector<CampaignJob> jobs;
-  for (const auto& [d, l] : sizes) {
-    for (const int n : s.pellets) {
-      for (std::uint64_t seed = s.first_seed; seed <= s.last_seed; ++seed) {
-        CampaignJob j;
-        j.index = static_cast<int>(jobs.size());
-        j.kind = s.kind;
-        j.seed = seed;
-        j.pellets = n;
-        j.layers = s.layers;
-        j.scenes = s.scenes;
-        j.diameter_mm = d;
-        j.length_mm = l;
-        j.config = config;
-        j.twin_truth = truth;
-        j.folder = results / j.Id();
-        jobs.push_back(std::move(j));
+  for (const std::string& config_file : s.configs) {
+    const std::string config = std::filesystem::absolute(config_file).lexically_normal().string();
+    for (const auto& [d, l] : sizes) {
+      for (const int n : s.pellets) {
+        for (std::uint64_t seed = s.first_seed; seed <= s.last_seed; ++seed) {
+          CampaignJob j;
+          j.index = static_cast<int>(jobs.size());
+          j.kind = s.kind;
+          j.seed = seed;
+          j.pellets = n;
+          j.layers = s.layers;
+          j.scenes = s.scenes;
+          j.diameter_mm = d;
+          j.length_mm = l;
+          j.config = config;
+          j.twin_truth = truth;
+          j.folder = results / j.Id();
+          jobs.push_back(std::move(j));
+        }
       }
     }
   }

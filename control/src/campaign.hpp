@@ -33,7 +33,8 @@ struct CampaignJob {
   std::string twin_truth;        // eval-perception: the twin as built ("" : the configuration)
   std::filesystem::path folder;  // the job's own, under the campaign's results
 
-  /// "clear-d12x14-p5-l1-s3": unique within a campaign, a folder name.
+  /// "clear-cell-d12x14-p5-l1-s3" (kind, the configuration's file stem, size, count, layers,
+  /// seed): unique within a campaign, a folder name.
   std::string Id() const;
   /// What a job shares with the others of its variant: all but the seed.
   std::string Variant() const;
@@ -48,12 +49,13 @@ struct CampaignSpec {
   std::vector<std::pair<double, double>> sizes_mm;  // diameter x length; empty: the config's
   int layers = 1;
   int scenes = 1;
-  std::string config;
+  std::vector<std::string> configs;  // each a variant (calibrations, cells); file stems unique
   std::string twin_truth;
   std::filesystem::path results;
 };
 
-/// Every combination of size, pellet count and seed (seeds innermost), indices from 0.
+/// Every combination of configuration, size, pellet count and seed (seeds innermost), indices
+/// from 0.
 std::vector<CampaignJob> PlanCampaign(const CampaignSpec& spec);
 /// One line of JSON (no newline).
 std::string JobLine(const CampaignJob& job);

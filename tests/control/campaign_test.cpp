@@ -20,7 +20,7 @@ CampaignSpec Spec() {
   s.last_seed = 6;
   s.pellets = {5, 20};
   s.sizes_mm = {{12, 14}, {10, 12}};
-  s.config = "/cell/cell.yaml";
+  s.configs = {"/cell/cell.yaml"};
   s.results = "/campaign/results";
   return s;
 }
@@ -36,8 +36,8 @@ TEST(Campaign, APlanIsEveryCombinationWithSeedsInnermostAndIdsThatAreFolders) {
     ids.insert(jobs[i].Id());
   }
   EXPECT_EQ(ids.size(), 12u);
-  EXPECT_EQ(jobs[0].Id(), "clear-d12x14-p5-l1-s4");
-  EXPECT_EQ(jobs[11].Id(), "clear-d10x12-p20-l1-s6");
+  EXPECT_EQ(jobs[0].Id(), "clear-cell-d12x14-p5-l1-s4");
+  EXPECT_EQ(jobs[11].Id(), "clear-cell-d10x12-p20-l1-s6");
   EXPECT_EQ(jobs[0].Variant(), jobs[2].Variant());  // only the seed differs
   EXPECT_NE(jobs[0].Variant(), jobs[3].Variant());
   CampaignSpec bad = Spec();
@@ -46,6 +46,17 @@ TEST(Campaign, APlanIsEveryCombinationWithSeedsInnermostAndIdsThatAreFolders) {
   bad = Spec();
   bad.kind = "scan";
   EXPECT_THROW(PlanCampaign(bad), Error);
+  bad = Spec();
+  bad.configs = {"/a/cell.yaml", "/b/cell.yaml"};  // the same name: the same ids
+  EXPECT_THROW(PlanCampaign(bad), Error);
+  // Two configurations (a calibration's variants): every job of each.
+  CampaignSpec two = Spec();
+  two.configs = {"/cell/nominal.yaml", "/cell/as-built.yaml"};
+  const std::vector<CampaignJob> both = PlanCampaign(two);
+  ASSERT_EQ(both.size(), 24u);
+  EXPECT_EQ(both[0].Id(), "clear-nominal-d12x14-p5-l1-s4");
+  EXPECT_EQ(both[12].Id(), "clear-as-built-d12x14-p5-l1-s4");
+  EXPECT_NE(both[0].Variant(), both[12].Variant());
 }
 
 TEST(Campaign, AManifestReadsBackAndItsMistakesNameTheLine) {
@@ -109,7 +120,7 @@ TEST(Campaign, TheMergeCountsWhatTheResultsSayAndNamesWhatIsMissingOrFailed) {
   CampaignSpec s;
   s.first_seed = 1;
   s.last_seed = 4;
-  s.config = "/cell/cell.yaml";
+  s.configs = {"/cell/cell.yaml"};
   s.results = "/r";
   const std::vector<CampaignJob> jobs = PlanCampaign(s);
   const auto done = [](bool cleared, int picks, int attempts, double cycle) {

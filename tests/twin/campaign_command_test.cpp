@@ -34,7 +34,7 @@ TEST(CampaignCommand, AJobRunTwiceGivesTheSameResultAndTheMergeNamesWhatIsMissin
       << e.str();
   ASSERT_EQ(RunCli({"campaign", "run", "--manifest", manifest, "--index", "0"}, o, e), kExitOk)
       << e.str();
-  const std::filesystem::path folder = dir / "r" / "clear-d10x12-p2-l1-s3";
+  const std::filesystem::path folder = dir / "r" / "clear-cell-d10x12-p2-l1-s3";
   const nlohmann::json first = ReadJson(folder / "result.json");
   ASSERT_EQ(RunCli({"campaign", "run", "--manifest", manifest, "--index", "0"}, o, e), kExitOk)
       << e.str();
