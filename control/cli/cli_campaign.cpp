@@ -123,34 +123,21 @@ int RunJob(CliContext& ctx, const std::string& manifest, int index) {
   }
   const CampaignJob& job = jobs[static_cast<std::size_t>(index)];
   std::filesystem::create_directories(job.folder);
-  std::vector<std::string> args;
-  std::string config = JobConfig(job, job.config, "config.yaml");
+  // The job's command: the pile's options, then the kind's own.
+  std::vector<std::string> args = {job.kind,
+                                   "--config",
+                                   JobConfig(job, job.config, "config.yaml"),
+                                   "--pellets",
+                                   std::to_string(job.pellets),
+                                   "--layers",
+                                   std::to_string(job.layers),
+                                   "--seed",
+                                   std::to_string(job.seed)};
   if (job.kind == "clear") {
-    args = {"clear",
-            "--config",
-            config,
-            "--pellets",
-            std::to_string(job.pellets),
-            "--layers",
-            std::to_string(job.layers),
-            "--seed",
-            std::to_string(job.seed),
-            "--report",
-            (job.folder / "report").string()};
+    args.insert(args.end(), {"--report", (job.folder / "report").string()});
   } else {
-    args = {"eval-perception",
-            "--config",
-            config,
-            "--pellets",
-            std::to_string(job.pellets),
-            "--layers",
-            std::to_string(job.layers),
-            "--seed",
-            std::to_string(job.seed),
-            "--scenes",
-            std::to_string(job.scenes),
-            "--out",
-            (job.folder / "eval").string()};
+    args.insert(args.end(),
+                {"--scenes", std::to_string(job.scenes), "--out", (job.folder / "eval").string()});
     if (!job.twin_truth.empty())
       args.insert(args.end(), {"--twin-truth", JobConfig(job, job.twin_truth, "twin_truth.yaml")});
   }
