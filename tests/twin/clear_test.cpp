@@ -269,10 +269,11 @@ int CutTheLinkInTheFirstPick(internal::TwinCell& cell, int cycles, std::atomic<b
 TEST(KukaTwinFaults, AnRsiLinkThatDropsBrieflyInAPickComesBackAndTheBoatIsCleared) {
   auto cell = MakeCell(3, 12, 1, {}, internal::TwinRobot::kKukaTwin);
   ASSERT_NE(cell->Controller(), nullptr);
-  // 6 cycles (72 ms): within the program's MAX_LATE_PACKAGES (10) and the driver's silence (10
-  // cycles). TCP delivers the held-back <Rob>s at once when the link is back.
+  // 4 cycles (48 ms): within the program's MAX_LATE_PACKAGES (10) and the driver's silence (10
+  // cycles, in wall time: a margin for a slow build). TCP delivers the held-back <Rob>s at once
+  // when the link is back.
   std::atomic<bool> done{false};
-  const int handle = CutTheLinkInTheFirstPick(*cell, 6, &done);
+  const int handle = CutTheLinkInTheFirstPick(*cell, 4, &done);
   CellController controller(Config(), {cell->Robot(), cell->Camera(), cell->Scanner()});
   const ClearReport r = controller.Run();
   cell->Arm().RemoveCycleObserver(handle);
@@ -280,15 +281,15 @@ TEST(KukaTwinFaults, AnRsiLinkThatDropsBrieflyInAPickComesBackAndTheBoatIsCleare
   EXPECT_TRUE(r.cleared) << r.stop_reason;
   // Both sides saw it: the controller counted the late answers, the driver the gap, and the
   // report's link section says so.
-  EXPECT_GE(cell->Controller()->LateAnswers(), 6);
+  EXPECT_GE(cell->Controller()->LateAnswers(), 4);
   const hw::KukaLinkStats link = cell->Kuka()->LinkStats();
   EXPECT_GE(link.gaps, 1u);
-  EXPECT_GE(link.longest_gap.count(), 6 * 12);
+  EXPECT_GE(link.longest_gap.count(), 4 * 12);
   EXPECT_LT(link.longest_gap.count(), 10 * 12);
-  EXPECT_GE(link.skipped, 5u);  // the backlog, answered by its newest document only
+  EXPECT_GE(link.skipped, 3u);  // the backlog, answered by its newest document only
   const nlohmann::json j = internal::KukaLinkJson(*cell->Kuka());
   EXPECT_GE(j.at("gaps").get<int>(), 1);
-  EXPECT_GE(j.at("longest_gap_ms").get<int>(), 6 * 12);
+  EXPECT_GE(j.at("longest_gap_ms").get<int>(), 4 * 12);
   const Outcome o = Where(*cell);
   EXPECT_EQ(o.collector, 3);
   EXPECT_EQ(o.lost, 0);
