@@ -51,11 +51,11 @@ T Need(Result<T> r, const std::string& what) {
 std::pair<std::uint64_t, std::uint64_t> ParseSeeds(const std::string& text) {
   const std::size_t dots = text.find("..");
   if (dots == std::string::npos) {
-    const std::uint64_t s = Need(ParseUnsigned(text), "--seeds");
+    const std::uint64_t s = Need(ParseUnsigned(text, INT64_MAX), "--seeds");
     return {s, s};
   }
-  return {Need(ParseUnsigned(text.substr(0, dots)), "--seeds (first)"),
-          Need(ParseUnsigned(text.substr(dots + 2)), "--seeds (last)")};
+  return {Need(ParseUnsigned(text.substr(0, dots), INT64_MAX), "--seeds (first)"),
+          Need(ParseUnsigned(text.substr(dots + 2), INT64_MAX), "--seeds (last)")};
 }
 
 int Plan(CliContext& ctx, const PlanArgs& a) {
@@ -122,6 +122,10 @@ int RunJob(CliContext& ctx, const std::string& manifest, int index) {
     return kExitUsage;
   }
   const CampaignJob& job = jobs[static_cast<std::size_t>(index)];
+  // An earlier run's result and report go first: a run that fails early must not find them.
+  std::filesystem::remove(job.folder / "result.json");
+  std::filesystem::remove_all(job.folder / "report");
+  std::filesystem::remove_all(job.folder / "eval");
   std::filesystem::create_directories(job.folder);
   // The job's command: the pile's options, then the kind's own.
   std::vector<std::string> args = {job.kind,
@@ -198,12 +202,13 @@ int Merge(CliContext& ctx, const std::string& manifest, const std::string& out_d
   const std::string dir =
       out_dir.empty() ? std::filesystem::path(manifest).parent_path().string() : out_dir;
   hw::OutputSet outputs(dir.empty() ? "." : dir, {"campaign.md", "campaign.json", "campaign.png"});
-  hw::WriteFileWhole(outputs.Stage("campaign.md"),
-                     t.markdown +
-                         "\ncampaign.png: per variant (numbered as in the variants table), green "
-                         "the boats cleared (%), blue the grasp success (%), each with its 95 % "
-                         "interval, orange the mean cycle (s a pellet, scaled to the longest); "
-                         "purple the recall and blue the precision for eval-perception.\n");
+  hw::WriteFileWhole(
+      outputs.Stage("campaign.md"),
+      t.markdown +
+          "\ncampaign.png: per variant (numbered as in the variants table), green "
+          "the boats cleared (%), blue the grasp success (%), each with its 95 % "
+          "interval, orange the mean cycle (s a pellet, scaled to the longest, at least 1 s); "
+          "purple the recall and blue the precision for eval-perception.\n");
   hw::WriteFileWhole(outputs.Stage("campaign.json"), t.json.dump(2) + "\n");
   WriteCampaignChart(t, outputs.Stage("campaign.png"));
   const std::vector<std::filesystem::path> written = outputs.Commit();

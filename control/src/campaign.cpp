@@ -82,6 +82,8 @@ std::vector<CampaignJob> PlanCampaign(const CampaignSpec& s) {
   if (s.kind != "clear" && s.kind != "eval-perception")
     throw Error("campaign: kind '" + s.kind + "': clear or eval-perception");
   if (s.last_seed < s.first_seed) throw Error("campaign: the last seed is below the first");
+  if (s.last_seed > static_cast<std::uint64_t>(INT64_MAX))
+    throw Error("campaign: seeds above " + std::to_string(INT64_MAX));
   if (s.last_seed - s.first_seed >= 100000) throw Error("campaign: more than 100000 seeds");
   if (s.pellets.empty()) throw Error("campaign: no pellet count");
   std::vector<std::pair<double, double>> sizes = s.sizes_mm;
@@ -97,6 +99,7 @@ std::vector<CampaignJob> PlanCampaign(const CampaignSpec& s) {
                            : std::filesystem::absolute(s.twin_truth).lexically_normal().string();
   const std::filesystem::path results = std::filesystem::absolute(s.results).lexically_normal();
   std::vector<CampaignJob> jobs;
+  std::set<std::string> ids;
   for (const std::string& config_file : s.configs) {
     const std::string config = std::filesystem::absolute(config_file).lexically_normal().string();
     for (const auto& [d, l] : sizes) {
@@ -114,6 +117,9 @@ std::vector<CampaignJob> PlanCampaign(const CampaignSpec& s) {
           j.config = config;
           j.twin_truth = truth;
           j.folder = results / j.Id();
+          if (!ids.insert(j.Id()).second)
+            throw Error("campaign: two jobs would be " + j.Id() +
+                        " (a pellet count or a size given twice?)");
           jobs.push_back(std::move(j));
         }
       }
@@ -191,8 +197,15 @@ nlohmann::json ReadResult(const CampaignJob& job) {
   if (!std::filesystem::is_regular_file(file, e)) return nullptr;
   try {
     nlohmann::json j = nlohmann::json::parse(hw::ReadRegularFile(file, 64u << 20));
-    if (!j.is_object() || !j.contains("status") || j.value("index", -1) != job.index)
+    if (!j.is_object() || !j.contains("status") || !j["status"].is_string() ||
+        !j.contains("index") || !j["index"].is_number_integer() ||
+        j["index"].get<std::int64_t>() != job.index)
       return nullptr;
+    // A done job carries its report; one that does not is as good as failed.
+    if (j["status"] == "done" && !(j.contains("report") && j["report"].is_object())) {
+      j["status"] = "failed";
+      j["error"] = "result.json says done but has no report";
+    }
     return j;
   } catch (const std::exception&) {
     return nullptr;  // unreadable: as good as missing (written whole, so only by another hand)

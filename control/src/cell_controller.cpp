@@ -140,6 +140,7 @@ struct CellController::Impl {
   hw::Pose X_BaseTcp_tube_view = hw::Pose::Identity();
   Eigen::Vector3d mouth = Eigen::Vector3d::Zero();
   hw::CommandResult last_move;     // the last robot command's result
+  bool pellet_on_cup = false;      // a pick began and its pellet has not left the cup since
   bool placement_pending = false;  // a pellet dropped, the mouth not yet seen clear since
   int scans_without_pick = 0;
   bool picked_since_scan = false;
@@ -408,6 +409,7 @@ struct CellController::Impl {
                     grasp->approach_m * 1e3);
       Log(line);
     }
+    pellet_on_cup = true;  // from the pick on, a pellet may be on the cup
     const hw::CommandResult r = Move(hw::PickCommand{grasp->X_BaseTcp_grasp, grasp->approach_m});
     if (r.status != hw::CommandStatus::kRefused) {
       ++h.attempts;
@@ -415,6 +417,7 @@ struct CellController::Impl {
       if (grasp->tilt_deg > 0) ++report.tilted_grasps;
     }
     if (r.status == hw::CommandStatus::kRefused) {
+      pellet_on_cup = false;
       ++report.pick_refusals;
       h.done = true;
       Log("pick refused: " + r.detail);
@@ -422,12 +425,14 @@ struct CellController::Impl {
     }
     if (!r.Ok()) return RobotFault("pick", r);
     if (!r.state.vacuum) {
+      pellet_on_cup = false;
       ++report.seal_failures;
       if (h.attempts >= options.max_attempts_per_pellet) h.done = true;
       Log("no vacuum after the pick (attempt " + std::to_string(h.attempts) + ")");
       return event::SealFailed{};
     }
     ++report.picks;
+    pellet_on_cup = true;
     h.done = true;
     picked_since_scan = true;
     planner.RemoveFromScene(h.detection);
@@ -436,6 +441,7 @@ struct CellController::Impl {
 
   CellEvent LostInTransit(const std::string& detail) {
     ++report.lost_in_transit;
+    pellet_on_cup = false;
     Log("pellet lost in transit (" + detail + "); rescanning to find it");
     if (const Result<Done> ack = dev.robot.AcknowledgeFault(); !ack) {
       return event::Fault{"the robot's fault after losing a pellet cannot be cleared: " +
@@ -472,6 +478,7 @@ struct CellController::Impl {
                            ": " + r.detail);
     }
     if (!r.Ok()) return RobotFault("drop", r);
+    pellet_on_cup = false;
     ++report.pellets_removed;
     placement_pending = true;
     return event::Placed{};
@@ -555,7 +562,7 @@ struct CellController::Impl {
   // a command (a fault, the link lost). Says what became of the pellet ("" when none was held).
   std::string PutBackHeldPellet() {
     const hw::RobotState s = dev.robot.LatestState();
-    if (!grasp) return "";
+    if (!grasp || !pellet_on_cup) return "";
     if (last_move.status == hw::CommandStatus::kDisconnected) {
       // The last state the PC has is from before the link went: it may not show the seal.
       return s.vacuum ? "a pellet is still on the cup: the link to the robot is lost; take it "
@@ -581,6 +588,7 @@ struct CellController::Impl {
       return "a pellet may still be on the cup: the vacuum switch is on after putting it back";
     }
     report.held_pellet_put_back = true;
+    pellet_on_cup = false;
     return "the pellet on the cup was put back into the boat at " + hw::FormatKuka(hw::ToKuka(X)) +
            ", where it was picked";
   }

@@ -83,6 +83,21 @@ struct GigECamera::Impl {
                       " answered discovery (seen: " + (seen.empty() ? "none" : seen) + ")");
   }
 
+  // One open of the camera (Open's worker and the caller share it).
+  struct Attempt {
+    std::mutex mutex;
+    std::condition_variable finished;
+    bool done = false;
+    bool abandoned = false;
+    // What failed, as text: the exception itself stays on the worker's thread (handing one
+    // object between threads leaves its last release to whichever thread is last).
+    enum class Failure { kNone, kDevice, kTimeout, kOther } failure = Failure::kNone;
+    std::string error;
+  };
+  // An open abandoned after its limit whose thread still runs (it finishes on its own): a new
+  // open waits for it, no longer than its own limit, rather than run beside it in Aravis.
+  std::shared_ptr<Attempt> pending;
+
   // Opens the camera on a worker thread and waits for it at most `limit` (the longer of
   // camera.basler.timeout_ms and 1 s): a camera that answers discovery but not its register
   // reads would otherwise hold the caller for Aravis's GVCP timeouts and retries, one read after
@@ -91,16 +106,15 @@ struct GigECamera::Impl {
   void Open() {
     const auto limit =
         std::max<std::chrono::milliseconds>(config.basler.timeout, std::chrono::milliseconds(1000));
-    struct Attempt {
-      std::mutex mutex;
-      std::condition_variable finished;
-      bool done = false;
-      bool abandoned = false;
-      // What failed, as text: the exception itself stays on the worker's thread (handing one
-      // object between threads leaves its last release to whichever thread is last).
-      enum class Failure { kNone, kDevice, kTimeout, kOther } failure = Failure::kNone;
-      std::string error;
-    };
+    if (pending) {
+      std::unique_lock lock(pending->mutex);
+      if (!pending->finished.wait_for(lock, limit, [&] { return pending->done; })) {
+        throw TimeoutError(name + ": an earlier open of the camera at " + Where() +
+                           " is still waiting on it; not opening it again beside that one");
+      }
+      lock.unlock();
+      pending.reset();
+    }
     auto attempt = std::make_shared<Attempt>();
     auto worker = std::make_shared<Impl>();
     worker->name = name;
@@ -131,6 +145,7 @@ struct GigECamera::Impl {
     std::unique_lock lock(attempt->mutex);
     if (!attempt->finished.wait_for(lock, limit, [&] { return attempt->done; })) {
       attempt->abandoned = true;
+      pending = attempt;
       throw TimeoutError(name + ": the camera at " + Where() + " did not finish opening within " +
                          std::to_string(limit.count()) +
                          " ms (camera.basler.timeout_ms): it answers discovery but not, or too "

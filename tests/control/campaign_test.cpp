@@ -49,6 +49,12 @@ TEST(Campaign, APlanIsEveryCombinationWithSeedsInnermostAndIdsThatAreFolders) {
   bad = Spec();
   bad.configs = {"/a/cell.yaml", "/b/cell.yaml"};  // the same name: the same ids
   EXPECT_THROW(PlanCampaign(bad), Error);
+  bad = Spec();
+  bad.pellets = {5, 5};  // the same jobs twice
+  EXPECT_THROW(PlanCampaign(bad), Error);
+  bad = Spec();
+  bad.first_seed = bad.last_seed = 9223372036854775808u;  // past what a manifest holds
+  EXPECT_THROW(PlanCampaign(bad), Error);
   // Two configurations (a calibration's variants): every job of each.
   CampaignSpec two = Spec();
   two.configs = {"/cell/nominal.yaml", "/cell/as-built.yaml"};

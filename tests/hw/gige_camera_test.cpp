@@ -382,6 +382,23 @@ TEST(GigECameraOpen, ACameraThatFreezesWhileOpeningFailsWithinTheTimeout) {
   EXPECT_LT(waited_s, 1.5 + 0.5);  // the bound, and a little for the thread's start
   EXPECT_GE(frozen.Ignored(), 1);  // Aravis opens an address without discovery: reads, unanswered
   EXPECT_EQ(camera.State(), LifecycleState::kUnconfigured);
+  // Tried again at once: it first waits for the abandoned open (never two beside each other in
+  // Aravis), at most its bound, then opens anew within its bound; it fails either way, in time.
+  const auto t1 = std::chrono::steady_clock::now();
+  try {
+    camera.Configure();
+    FAIL() << "a camera that never answers a register read was opened";
+  } catch (const TimeoutError& e) {
+    const std::string what = e.what();
+    EXPECT_TRUE(what.find("an earlier open of the camera at 127.0.0.2 is still") !=
+                    std::string::npos ||
+                what.find("did not finish opening within 1500 ms") != std::string::npos)
+        << what;
+  } catch (const DeviceError& e) {
+    SUCCEED() << e.what();  // Aravis gave up by itself first
+  }
+  EXPECT_LT(std::chrono::duration<double>(std::chrono::steady_clock::now() - t1).count(),
+            2 * 1.5 + 0.5);
 }
 
 }  // namespace

@@ -46,7 +46,9 @@ void RsiGraph::Close() {
 }
 
 bool RsiGraph::Connect() {
-  Close();  // a second ST_ETHERNET starts over
+  Close();           // a second ST_ETHERNET starts over
+  outage_left_ = 0;  // and a new connection owes nothing of the old one's outage
+  held_back_.clear();
   sockaddr_in local{};
   local.sin_family = AF_INET;
   sockaddr_in addr{};
