@@ -53,7 +53,8 @@ struct GigECameraStats {
 ///   reopened at the next Grab, with every setting applied again.
 /// Opening (in Configure, and a reopen) takes at most the longer of camera.basler.timeout_ms and
 /// 1 s: a camera that answers discovery but not its register reads fails with TimeoutError then
-/// (the open goes on, abandoned, on a thread of its own and lets go of what it opened).
+/// (the open goes on, abandoned, on a thread of its own and lets go of what it opened; the next
+/// open waits for it first, within the same bound, and never runs beside it).
 /// A Grab takes at most its timeout while the camera answers; one that finds the camera gone
 /// also waits out Aravis's GVCP timeouts (about 2.5 s for the check, and a few seconds more for
 /// releasing the lost camera and trying to reopen it at the next Grab).
