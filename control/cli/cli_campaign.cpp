@@ -41,21 +41,15 @@ struct PlanArgs {
   std::string twin_truth;
 };
 
-template <class T>
-T Need(Result<T> r, const std::string& what) {
-  if (!r) throw Error(what + ": " + r.Error());
-  return *r;
-}
-
 // "3..40" or "7".
 std::pair<std::uint64_t, std::uint64_t> ParseSeeds(const std::string& text) {
   const std::size_t dots = text.find("..");
   if (dots == std::string::npos) {
-    const std::uint64_t s = Need(ParseUnsigned(text, INT64_MAX), "--seeds");
+    const std::uint64_t s = OrThrow(ParseUnsigned(text, INT64_MAX), "--seeds");
     return {s, s};
   }
-  return {Need(ParseUnsigned(text.substr(0, dots), INT64_MAX), "--seeds (first)"),
-          Need(ParseUnsigned(text.substr(dots + 2), INT64_MAX), "--seeds (last)")};
+  return {OrThrow(ParseUnsigned(text.substr(0, dots), INT64_MAX), "--seeds (first)"),
+          OrThrow(ParseUnsigned(text.substr(dots + 2), INT64_MAX), "--seeds (last)")};
 }
 
 int Plan(CliContext& ctx, const PlanArgs& a) {
@@ -113,8 +107,8 @@ int RunJob(CliContext& ctx, const std::string& manifest, int index) {
     // several arrays, each told where its indices start.
     const char* offset = std::getenv("BINPICK_CAMPAIGN_OFFSET");
     index = static_cast<int>(
-        Need(ParseInteger(task, 0, 10000000), "SLURM_ARRAY_TASK_ID") +
-        (offset ? Need(ParseInteger(offset, 0, 10000000), "BINPICK_CAMPAIGN_OFFSET") : 0));
+        OrThrow(ParseInteger(task, 0, 10000000), "SLURM_ARRAY_TASK_ID") +
+        (offset ? OrThrow(ParseInteger(offset, 0, 10000000), "BINPICK_CAMPAIGN_OFFSET") : 0));
   }
   if (index < 0 || index >= static_cast<int>(jobs.size())) {
     ctx.err << "binpick campaign run: --index " << index << " is outside 0 to " << jobs.size() - 1

@@ -21,12 +21,6 @@ namespace {
 
 std::string Mm(double v) { return FormatNumber(v); }
 
-template <class T>
-T Need(Result<T> r, const std::string& what) {
-  if (!r) throw Error(what + ": " + r.Error());
-  return *r;
-}
-
 std::string Text(const nlohmann::json& object, const char* key, const std::string& where) {
   if (!object.contains(key)) throw Error(where + ": " + key + " is missing");
   const nlohmann::json& v = object[key];
@@ -71,8 +65,8 @@ std::pair<double, double> ParseSize(const std::string& text) {
   const std::size_t x = text.find('x');
   if (x == std::string::npos)
     throw Error("pellet size '" + text + "': expected DIAMETERxLENGTH in mm, such as 12x14");
-  const double d = Need(ParseReal(text.substr(0, x)), "pellet size '" + text + "': diameter");
-  const double l = Need(ParseReal(text.substr(x + 1)), "pellet size '" + text + "': length");
+  const double d = OrThrow(ParseReal(text.substr(0, x)), "pellet size '" + text + "': diameter");
+  const double l = OrThrow(ParseReal(text.substr(x + 1)), "pellet size '" + text + "': length");
   if (!(d >= 2 && d <= 50) || !(l >= 2 && l <= 80))
     throw Error("pellet size '" + text + "': the diameter 2 to 50 mm, the length 2 to 80 mm");
   return {d, l};

@@ -18,6 +18,9 @@
 
 #include <nlohmann/json.hpp>
 
+#include <binpick/hw/errors.hpp>
+#include <binpick/hw/result.hpp>
+
 namespace binpick::control::internal {
 
 struct CampaignJob {
@@ -53,6 +56,13 @@ struct CampaignSpec {
   std::string twin_truth;
   std::filesystem::path results;
 };
+
+/// The value of a parse (hw/numbers.hpp), or binpick::Error naming `what` and why not.
+template <class T>
+T OrThrow(Result<T> r, const std::string& what) {
+  if (!r) throw Error(what + ": " + r.Error());
+  return *r;
+}
 
 /// Every combination of configuration, size, pellet count and seed (seeds innermost), indices
 /// from 0.
