@@ -15,6 +15,9 @@ add_library(binpick_control
   src/config_edit.cpp
   src/device_check.cpp
   src/grasp_planner.cpp
+  src/ui_bridge.cpp
+  src/ui_hub.cpp
+  src/ui_server.cpp
 )
 add_library(binpick::control ALIAS binpick_control)
 target_compile_definitions(binpick_control PRIVATE
@@ -25,7 +28,8 @@ target_include_directories(binpick_control
   PRIVATE src)
 target_link_libraries(binpick_control
   PUBLIC binpick::hw binpick::perception
-  PRIVATE binpick_flags binpick::drivers binpick::krl spdlog::spdlog nlohmann_json::nlohmann_json)
+  PRIVATE binpick_flags binpick::drivers binpick::krl spdlog::spdlog nlohmann_json::nlohmann_json
+          Boost::headers Threads::Threads)
 # Bullet in double precision (Debian's bullet-float64): the planner works in metres, where
 # single precision's margins are coarse. Its headers stay in grasp_planner.cpp.
 find_package(PkgConfig REQUIRED)
@@ -54,6 +58,8 @@ add_library(binpick_cli
   cli/cli_devices.cpp
   cli/cli_krl.cpp
   cli/cli_robot.cpp
+  cli/cli_ui.cpp
+  cli/interrupts.cpp
 )
 target_include_directories(binpick_cli PRIVATE cli src)
 target_link_libraries(binpick_cli
@@ -70,3 +76,25 @@ endif()
 
 add_executable(binpick cli/main.cpp)
 target_link_libraries(binpick PRIVATE binpick_cli binpick_flags)
+
+# The operator page's front end (ui/): bundled by esbuild from the npm packages that ci/setup
+# installs with `npm ci` (ui/package-lock.json), into ui/ beside the binary, where `binpick ... --ui`
+# serves it from. Without node_modules (npm not run) the page is not built and the server says so.
+set(BINPICK_UI_SRC "${CMAKE_CURRENT_SOURCE_DIR}/ui")
+set(BINPICK_UI_OUT "${CMAKE_CURRENT_BINARY_DIR}/ui")
+find_program(BINPICK_NODE node)
+if(BINPICK_NODE AND EXISTS "${BINPICK_UI_SRC}/node_modules/esbuild")
+  file(GLOB BINPICK_UI_SOURCES CONFIGURE_DEPENDS "${BINPICK_UI_SRC}/src/*")
+  add_custom_command(
+    OUTPUT "${BINPICK_UI_OUT}/app.js" "${BINPICK_UI_OUT}/index.html" "${BINPICK_UI_OUT}/app.css"
+    COMMAND "${BINPICK_NODE}" "${BINPICK_UI_SRC}/build.mjs" "${BINPICK_UI_OUT}"
+    DEPENDS ${BINPICK_UI_SOURCES} "${BINPICK_UI_SRC}/build.mjs" "${BINPICK_UI_SRC}/package-lock.json"
+    WORKING_DIRECTORY "${BINPICK_UI_SRC}"
+    COMMENT "Bundling the operator page (esbuild)"
+    VERBATIM)
+  add_custom_target(binpick_ui ALL DEPENDS "${BINPICK_UI_OUT}/app.js")
+  set(BINPICK_UI_BUILT ON CACHE INTERNAL "")
+else()
+  message(STATUS "binpick: the operator page is not built (no node, or no ${BINPICK_UI_SRC}/node_modules: run npm ci there)")
+  set(BINPICK_UI_BUILT OFF CACHE INTERNAL "")
+endif()

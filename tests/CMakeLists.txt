@@ -21,6 +21,8 @@ add_executable(binpick_unit_tests
   control/config_edit_test.cpp
   control/scan_folder_test.cpp
   control/grasp_planner_test.cpp
+  control/ui_server_test.cpp
+  control/ui_test.cpp
   perception/calibration_test.cpp
   perception/cloud_test.cpp
   perception/detect_test.cpp

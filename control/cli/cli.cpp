@@ -45,6 +45,7 @@ int RunCli(const std::vector<std::string>& args, std::ostream& out, std::ostream
   internal::AddConfigCommands(app, ctx);
   internal::AddRobotCommands(app, ctx);
   internal::AddDeviceCommands(app, ctx);
+  internal::AddUiCommand(app, ctx);
   internal::AddCalibrateCommand(app, ctx);
   internal::AddKrlCommands(app, ctx);
   internal::AddDetectCommand(app, ctx);

@@ -23,8 +23,10 @@
 #include <binpick/twin/virtual_controller.hpp>
 
 #include "clear_output.hpp"
+#include "cli_ui.hpp"
 #include "commands.hpp"
 #include "evaluation.hpp"
+#include "interrupts.hpp"
 #include "twin_cell.hpp"
 #include "twin_output.hpp"
 
@@ -41,6 +43,7 @@ struct ClearArgs : PileArgs {
   bool dry_run = false;
   double robot_wait_s = 3.0;
   std::optional<bool> fusion;  // --fusion/--no-fusion over the configuration's perception.fusion
+  UiArgs ui;
 };
 
 int Clear(CliContext& ctx, const ClearArgs& a) {
@@ -58,8 +61,9 @@ int Clear(CliContext& ctx, const ClearArgs& a) {
       return kExitUsage;
     }
     return ClearCell(ctx, cfg, a.report,
-                     std::chrono::milliseconds(std::lround(a.robot_wait_s * 1e3)));
+                     std::chrono::milliseconds(std::lround(a.robot_wait_s * 1e3)), a.ui);
   }
+  std::unique_ptr<UiSession> ui = UiSession::Start(a.ui, cfg, a.robot, ctx.err);
   ClearPictures pictures(cfg, a.report, ctx.err);
   const auto wall0 = std::chrono::steady_clock::now();
   TwinCellOptions to;
@@ -106,9 +110,37 @@ int Clear(CliContext& ctx, const ClearArgs& a) {
                   rate, sim, wall, eta);
     return "pellets left " + std::to_string(left) + " | " + ProgressCounts(r) + tail;
   });
+  // The page stops following the robot before the twin's cell goes, whatever ends the command.
+  struct Unfollow {
+    UiSession* session;
+    ~Unfollow() {
+      if (session) session->Bridge().FollowRobot(nullptr);
+    }
+  } unfollow{ui.get()};
+  if (ui) {
+    ui->Bridge().FollowRobot(&cell->Robot());
+    observer = ui->Bridge().Wrap(std::move(observer), [&] {
+      std::lock_guard lock(cell->world.Mutex());  // the KUKA twin's controller steps it
+      int left = 0;
+      for (const twin::PelletTruth& t : cell->world.Truth())
+        if (t.location == twin::PelletLocation::kBoat || t.location == twin::PelletLocation::kHeld)
+          ++left;
+      return left;
+    });
+  }
   CellController controller(cfg, {cell->Robot(), cell->Camera(), cell->Scanner()}, ClearOptions{},
                             observer);
-  ClearReport r = controller.Run();
+  ClearReport r;
+  {
+    if (ui) ui->Attach(&controller);
+    InterruptGuard interrupts([&controller] {
+      std::fputs("binpick clear: interrupted: stopping the robot (once more to end at once)\n",
+                 stderr);
+      controller.RequestStop(kSignalSource);
+    });
+    r = controller.Run();
+    if (ui) ui->Attach(nullptr);
+  }
   // The KUKA twin's program ended by itself (a collision, a KRL error): that is the reason, not
   // the link it took with it.
   if (const std::string ended = cell->ControllerOutcome(); !r.cleared && !ended.empty())
@@ -167,6 +199,8 @@ int Clear(CliContext& ctx, const ClearArgs& a) {
        {"kuka_link", kuka_json},
        {"pictures", pictures.List()}});
   const std::filesystem::path report_json = pictures.Commit(report.dump(2) + "\n");
+  // (The arm stays on the page while it is served: it holds still.)
+  if (ui) ui->Finish(r, report, report_json.parent_path());
   char line[300];
   std::snprintf(line, sizeof line,
                 "%s: %d of %d pellets in the collector, %d left, %d lost; %d picks of %d "
@@ -180,6 +214,7 @@ int Clear(CliContext& ctx, const ClearArgs& a) {
     ctx.out << tally.at_mouth << " pellet(s) on the tube's mouth or jammed in it\n";
   if (!r.cleared) ctx.err << "stopped: " << r.stop_reason << "\n";
   ctx.out << "report: " << report_json.string() << "\n";
+  if (ui) ui->Serve(ctx.err);
   return success ? 0 : 1;
 }
 
@@ -215,6 +250,7 @@ void AddClearCommand(CLI::App& app, CliContext& ctx) {
       ->check(CLI::Range(-200.0, 200.0));
   AddFusionFlags(*clear, a->fusion, "refine each scan's pellets with the camera image, or not");
   AddDryRunOptions(*clear, a->dry_run, a->robot_wait_s);
+  AddUiOptions(*clear, a->ui);
   clear->callback(Guarded(ctx, [&ctx, a] { return Clear(ctx, *a); }));
 }
 

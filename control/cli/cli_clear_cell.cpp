@@ -1,12 +1,9 @@
 // binpick clear on the cell: the real KUKA link, camera and scanner under the cell controller.
 // In every build (a production build without the twin has this and the dry run).
-#include <atomic>
 #include <chrono>
-#include <csignal>
 #include <cstdio>
 #include <memory>
 #include <ostream>
-#include <thread>
 
 #include <nlohmann/json.hpp>
 
@@ -18,58 +15,15 @@
 
 #include "cell_factory.hpp"
 #include "clear_output.hpp"
+#include "cli_ui.hpp"
 #include "commands.hpp"
 #include "device_check.hpp"
+#include "interrupts.hpp"
 
 namespace binpick::control::internal {
 
-namespace {
-
-std::atomic<bool> g_interrupted{false};
-// The first signal asks the run to stop; the handler then steps aside, so that a second one ends
-// a run that does not stop (signal() is async-signal-safe; so is a lock-free atomic store).
-extern "C" void OnInterrupt(int signal_number) {
-  g_interrupted = true;
-  std::signal(signal_number, SIG_DFL);
-}
-
-// Ctrl-C and SIGTERM while it lives: the run is asked to stop (the robot holds still); the
-// handlers before it are restored at the end.
-class InterruptGuard {
- public:
-  explicit InterruptGuard(CellController& controller) {
-    g_interrupted = false;
-    old_int_ = std::signal(SIGINT, OnInterrupt);
-    old_term_ = std::signal(SIGTERM, OnInterrupt);
-    watcher_ = std::thread([this, &controller] {
-      while (!done_) {
-        if (g_interrupted.exchange(false)) {
-          std::fputs("binpick clear: interrupted: stopping the robot (once more to end at once)\n",
-                     stderr);
-          controller.RequestStop();
-        }
-        std::this_thread::sleep_for(std::chrono::milliseconds(50));
-      }
-    });
-  }
-  ~InterruptGuard() {
-    done_ = true;
-    watcher_.join();
-    std::signal(SIGINT, old_int_);
-    std::signal(SIGTERM, old_term_);
-  }
-
- private:
-  std::atomic<bool> done_{false};
-  std::thread watcher_;
-  void (*old_int_)(int) = SIG_DFL;
-  void (*old_term_)(int) = SIG_DFL;
-};
-
-}  // namespace
-
 int ClearCell(CliContext& ctx, const hw::CellConfig& cfg, const std::string& report,
-              std::chrono::milliseconds robot_wait) {
+              std::chrono::milliseconds robot_wait, const UiArgs& ui_args) {
   // The cell's devices, all of them, checked before anything else is said or written.
   try {
     RequireCellDevices(cfg, Needs{});
@@ -83,6 +37,7 @@ int ClearCell(CliContext& ctx, const hw::CellConfig& cfg, const std::string& rep
                "them. Calibrate first (see the README)\n";
     return kExitBadConfig;
   }
+  std::unique_ptr<UiSession> ui = UiSession::Start(ui_args, cfg, "cell", ctx.err);
   ClearPictures pictures(cfg, report, ctx.err);
 
   std::unique_ptr<Rig> rig;
@@ -104,11 +59,21 @@ int ClearCell(CliContext& ctx, const hw::CellConfig& cfg, const std::string& rep
                   wall > 0 ? r.pellets_removed / wall * 3600 : 0.0, wall);
     return ProgressCounts(r) + tail + std::string(ToString(state));
   });
+  if (ui) {
+    ui->Bridge().FollowRobot(&robot);
+    observer = ui->Bridge().Wrap(std::move(observer));
+  }
   ClearReport r;
   {
     CellController controller(cfg, rig->Devices(), ClearOptions{}, observer);
-    InterruptGuard interrupts(controller);
+    if (ui) ui->Attach(&controller);
+    InterruptGuard interrupts([&controller] {
+      std::fputs("binpick clear: interrupted: stopping the robot (once more to end at once)\n",
+                 stderr);
+      controller.RequestStop(kSignalSource);
+    });
     r = controller.Run();
+    if (ui) ui->Attach(nullptr);
   }
   pictures.Finish(r.cleared);
   nlohmann::json json = ControllerReportJson(r);
@@ -119,12 +84,17 @@ int ClearCell(CliContext& ctx, const hw::CellConfig& cfg, const std::string& rep
                {"kuka_link", KukaLinkJson(robot)},
                {"pictures", pictures.List()}});
   const std::filesystem::path report_json = pictures.Commit(json.dump(2) + "\n");
+  if (ui) {
+    ui->Bridge().FollowRobot(nullptr);
+    ui->Finish(r, json, report_json.parent_path());
+  }
   rig.reset();  // the devices down: the robot first
   ctx.out << (r.cleared ? "cleared" : "NOT cleared") << ": " << r.pellets_removed
           << " pellets placed; " << r.picks << " picks of " << r.attempts << " attempts, "
           << r.scans << " scans\n";
   if (!r.cleared) ctx.err << "stopped: " << r.stop_reason << "\n";
   ctx.out << "report: " << report_json.string() << "\n";
+  if (ui) ui->Serve(ctx.err);
   return r.cleared ? kExitOk : kExitFailure;
 }
 

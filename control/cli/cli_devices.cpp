@@ -28,6 +28,7 @@
 #include <binpick/perception/cloud.hpp>
 
 #include "cell_factory.hpp"
+#include "cli_ui.hpp"
 #include "commands.hpp"
 #include "device_check.hpp"
 #include "pictures.hpp"
@@ -252,6 +253,7 @@ void AddCellClearCommand(CLI::App& app, CliContext& ctx) {
     double robot_wait_s = 3.0;
     std::string report = "out/clear";
     std::optional<bool> fusion;
+    UiArgs ui;
   };
   auto dry = std::make_shared<DryRunArgs>();
   CLI::App* clear = app.add_subcommand(
@@ -263,11 +265,12 @@ void AddCellClearCommand(CLI::App& app, CliContext& ctx) {
   clear->add_option("--report", dry->report, "output folder for report.json and the pictures")
       ->capture_default_str();
   AddFusionFlags(*clear, dry->fusion, "refine each scan's pellets with the camera image, or not");
+  AddUiOptions(*clear, dry->ui);
   clear->callback(Guarded(ctx, [&ctx, config, dry] {
     hw::CellConfig cfg = hw::LoadCellConfig(*config);
     if (dry->fusion) cfg.perception.fusion = *dry->fusion;
     const auto wait = std::chrono::milliseconds(std::lround(dry->robot_wait_s * 1e3));
-    return dry->dry_run ? DryRun(ctx, cfg, wait) : ClearCell(ctx, cfg, dry->report, wait);
+    return dry->dry_run ? DryRun(ctx, cfg, wait) : ClearCell(ctx, cfg, dry->report, wait, dry->ui);
   }));
 }
 

@@ -59,6 +59,9 @@ void AddCampaignCommands(CLI::App& app, CliContext& ctx);
 void AddDetectCommand(CLI::App& app, CliContext& ctx);
 /// calibrate camera|hand-eye|scanner|time-offset: on the twin (in builds with it) or the cell.
 void AddCalibrateCommand(CLI::App& app, CliContext& ctx);
+/// ui: the operator's page with the cell idle (cli_ui.hpp).
+void AddUiCommand(CLI::App& app, CliContext& ctx);
+struct UiArgs;
 
 }  // namespace binpick::control::internal
 
@@ -79,9 +82,10 @@ int DryRun(CliContext& ctx, const hw::CellConfig& cfg, std::chrono::milliseconds
 /// binpick clear on the cell: the KUKA driver, the GigE camera and the scanCONTROL scanner of
 /// cfg, the cell controller; report.json and the pictures in `report`. Refuses a configuration
 /// that mixes the twin's devices with the cell's, or whose transforms are not calibrated. The
-/// controller has `robot_wait` to connect. Ctrl-C stops the run (the robot holds still).
+/// controller has `robot_wait` to connect. Ctrl-C stops the run (the robot holds still), as does
+/// the operator's page when `ui` asks for one.
 int ClearCell(CliContext& ctx, const hw::CellConfig& cfg, const std::string& report,
-              std::chrono::milliseconds robot_wait);
+              std::chrono::milliseconds robot_wait, const UiArgs& ui);
 
 /// `clear`'s --dry-run and --robot-wait-s, in the twin's clear and in a build without the twin.
 void AddDryRunOptions(CLI::App& clear, bool& dry_run, double& robot_wait_s);

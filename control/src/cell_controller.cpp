@@ -2,7 +2,11 @@
 #include <atomic>
 #include <chrono>
 #include <cmath>
+#include <condition_variable>
 #include <cstdio>
+#include <mutex>
+#include <string>
+#include <vector>
 
 #include <spdlog/spdlog.h>
 
@@ -122,6 +126,15 @@ struct CellController::Impl {
   GraspPlanner planner;
   ClearReport report;
   std::atomic<bool> stop_requested{false};
+  // Requests from other threads (the web page, a signal): the lines they log wait here for the
+  // controller's thread, which alone writes the report.
+  mutable std::mutex requests_mutex;
+  std::condition_variable requests_changed;
+  std::vector<std::string> pending_lines;
+  std::string stop_from;
+  bool pause_requested = false;
+  std::string pause_from;
+  std::atomic<bool> waiting{false};
 
   struct Hypothesis {
     perception::Detection detection;
@@ -155,7 +168,48 @@ struct CellController::Impl {
 
   double Now() const { return hw::ToSeconds(dev.robot.LatestState().stamp); }
 
+  // A line from another thread: logged now, and in the report at the controller's next step.
+  void LogFromElsewhere(const std::string& line) {
+    spdlog::info("clear: {}", line);
+    char t[32];
+    std::snprintf(t, sizeof t, "%8.2f s ", Now() - start_s);
+    pending_lines.push_back(t + line);  // requests_mutex held by the caller
+  }
+
+  void TakePendingLines() {
+    std::lock_guard lock(requests_mutex);
+    for (std::string& line : pending_lines) report.log.push_back(std::move(line));
+    pending_lines.clear();
+  }
+
+  // Between two pellets: holds still while a pause is asked for (until resumed or stopped).
+  void HoldWhilePaused() {
+    std::unique_lock lock(requests_mutex);
+    if (!pause_requested || stop_requested) return;
+    ++report.pauses;
+    const double t0 = Now();
+    {
+      char t[32];
+      std::snprintf(t, sizeof t, "%8.2f s ", t0 - start_s);
+      pending_lines.push_back(std::string(t) + "paused: the arm holds still at " +
+                              hw::FormatKuka(hw::ToKuka(dev.robot.LatestState().X_BaseTcp)));
+      spdlog::info("clear: paused: the arm holds still");
+    }
+    waiting = true;
+    lock.unlock();
+    Notify("the progress line", [&] {
+      TakePendingLines();
+      if (observer.progress) observer.progress(report, CellState::kSelect);
+    });
+    lock.lock();
+    requests_changed.wait(lock, [&] { return !pause_requested || stop_requested.load(); });
+    waiting = false;
+    lock.unlock();
+    report.paused_s += Now() - t0;
+  }
+
   void Log(const std::string& line) {
+    TakePendingLines();
     char t[32];
     std::snprintf(t, sizeof t, "%8.2f s ", Now() - start_s);
     report.log.push_back(t + line);
@@ -317,6 +371,9 @@ struct CellController::Impl {
     if (!r.Ok()) return RobotFault("to the camera home pose", r);
     home_camera = perception::CameraAt(cfg, r.state.X_BaseTcp);
     reference = Grab();
+    Notify("the boat's image", [&] {
+      if (observer.boat_image) observer.boat_image(reference);
+    });
     ++report.scans;
     cloud = std::move(scan.cloud);
     const EmptinessCheck empty = CheckEmpty(cloud, cfg.boat);
@@ -381,6 +438,9 @@ struct CellController::Impl {
       if (plan) {
         current = i;
         grasp = std::move(*plan);
+        Notify("the grasp's record", [&] {
+          if (observer.grasp_planned) observer.grasp_planned(*grasp);
+        });
         return event::GraspPlanned{};
       }
       ++report.grasps_rejected;
@@ -489,6 +549,9 @@ struct CellController::Impl {
     if (!r.Ok()) return RobotFault("to the camera home pose", r);
     home_camera = perception::CameraAt(cfg, r.state.X_BaseTcp);
     hw::Image now = Grab();
+    Notify("the boat's image", [&] {
+      if (observer.boat_image) observer.boat_image(now);
+    });
     const perception::ImageChange change =
         perception::CompareImages(reference, now, options.change);
     reference = std::move(now);
@@ -598,6 +661,9 @@ struct CellController::Impl {
     report.fusion = cfg.perception.fusion;
     CellState state = CellState::kHome;
     while (state != CellState::kCleared && state != CellState::kStopped) {
+      // A pause takes effect between pellets: the last one placed and the boat imaged.
+      if (state == CellState::kSelect || state == CellState::kScan) HoldWhilePaused();
+      TakePendingLines();
       if (stop_requested) {
         report.stop_reason = "stopped on request";
         state = CellState::kStopped;
@@ -607,6 +673,7 @@ struct CellController::Impl {
       const CellState next = Next(state, e);
       if (const auto* f = std::get_if<event::Fault>(&e)) {
         report.stop_reason = stop_requested ? "stopped on request (" + f->why + ")" : f->why;
+        TakePendingLines();
         Log("stopped in " + std::string(ToString(state)) + ": " + f->why);
         report.held_pellet_at_stop = PutBackHeldPellet();
         if (!report.held_pellet_at_stop.empty()) Log(report.held_pellet_at_stop);
@@ -620,6 +687,13 @@ struct CellController::Impl {
       Notify("the progress line", [&] {
         if (observer.progress) observer.progress(report, state);
       });
+    }
+    TakePendingLines();
+    {
+      std::lock_guard lock(requests_mutex);
+      report.stop_requested_by = stop_from;
+      if (!stop_from.empty() && state == CellState::kStopped)
+        report.stop_reason += " from " + stop_from;
     }
     report.cleared = state == CellState::kCleared;
     report.total_s = Now() - start_s;
@@ -635,9 +709,52 @@ CellController::~CellController() = default;
 
 ClearReport CellController::Run() { return impl_->Run(); }
 
-void CellController::RequestStop() {
-  impl_->stop_requested = true;
+void CellController::RequestStop(const std::string& from) {
+  {
+    std::lock_guard lock(impl_->requests_mutex);
+    if (impl_->stop_from.empty()) {
+      impl_->stop_from = from;
+      impl_->LogFromElsewhere("stop requested from " + from + ": the robot stops and holds still");
+    } else {
+      impl_->LogFromElsewhere("stop requested again from " + from + " (already stopping)");
+    }
+    impl_->stop_requested = true;
+  }
+  impl_->requests_changed.notify_all();
   impl_->dev.robot.Stop();
 }
+
+void CellController::RequestPause(const std::string& from) {
+  std::lock_guard lock(impl_->requests_mutex);
+  if (impl_->pause_requested) {
+    impl_->LogFromElsewhere("pause requested from " + from + " (already asked for by " +
+                            impl_->pause_from + ")");
+    return;
+  }
+  impl_->pause_requested = true;
+  impl_->pause_from = from;
+  impl_->LogFromElsewhere("pause requested from " + from + ": after the current pick");
+}
+
+void CellController::Resume(const std::string& from) {
+  {
+    std::lock_guard lock(impl_->requests_mutex);
+    if (!impl_->pause_requested) {
+      impl_->LogFromElsewhere("resume requested from " + from + " (not paused)");
+      return;
+    }
+    impl_->pause_requested = false;
+    impl_->LogFromElsewhere(std::string(impl_->waiting ? "resumed" : "pause withdrawn") + " from " +
+                            from);
+  }
+  impl_->requests_changed.notify_all();
+}
+
+bool CellController::PauseRequested() const {
+  std::lock_guard lock(impl_->requests_mutex);
+  return impl_->pause_requested;
+}
+
+bool CellController::Waiting() const { return impl_->waiting; }
 
 }  // namespace binpick::control

@@ -363,6 +363,79 @@ TEST(KukaTwinFaults, ATouchOfTheBoatWallStopsTheArmAndTheProgram) {
 
 // ---- Faults, against the controller directly ---------------------------------------------------
 
+// ---- The operator's controls: pause, resume and stop from another thread ------------------------
+
+TEST(ClearControls, APauseHoldsTheArmStillBetweenPelletsUntilResumedAndTheBoatIsCleared) {
+  auto cell = MakeCell(4, 5, 1);
+  std::atomic<bool> asked{false};
+  ClearObserver observer;
+  CellController* self = nullptr;
+  observer.progress = [&](const ClearReport& r, CellState) {
+    if (r.pellets_removed == 1 && !asked.exchange(true)) self->RequestPause("the test's page");
+  };
+  CellController controller(Config(), {cell->Robot(), cell->Camera(), cell->Scanner()}, {},
+                            observer);
+  self = &controller;
+  std::atomic<bool> held_still{false};
+  std::thread page([&] {
+    while (!controller.Waiting()) std::this_thread::sleep_for(5ms);
+    const hw::RobotState a = cell->Robot().LatestState();
+    std::this_thread::sleep_for(400ms);
+    const hw::RobotState b = cell->Robot().LatestState();
+    held_still = (a.joints - b.joints).cwiseAbs().maxCoeff() == 0.0 && a.stamp == b.stamp;
+    EXPECT_TRUE(controller.PauseRequested());
+    controller.Resume("the test's page");
+  });
+  const ClearReport r = controller.Run();
+  page.join();
+  EXPECT_TRUE(held_still) << "the arm moved (or the clock ran) while paused";
+  EXPECT_TRUE(r.cleared) << r.stop_reason;
+  EXPECT_EQ(r.pauses, 1);
+  EXPECT_EQ(r.pellets_removed, 4);
+  const auto has = [&](const std::string& text) {
+    for (const std::string& line : r.log)
+      if (line.find(text) != std::string::npos) return true;
+    return false;
+  };
+  EXPECT_TRUE(has("pause requested from the test's page: after the current pick"));
+  EXPECT_TRUE(has("paused: the arm holds still at"));
+  EXPECT_TRUE(has("resumed from the test's page"));
+  EXPECT_EQ(Where(*cell).collector, 4);
+}
+
+TEST(ClearControls, AStopFromThePageHoldsTheArmAndTheReportSaysWhoAskedForIt) {
+  auto cell = MakeCell(5, 6, 1);
+  ClearObserver observer;
+  CellController* self = nullptr;
+  std::atomic<bool> asked{false};
+  observer.progress = [&](const ClearReport& r, CellState s) {
+    // In the middle of the second cycle: the pick under way is cut short.
+    if (r.pellets_removed == 1 && s == CellState::kPick && !asked.exchange(true))
+      self->RequestStop("the web page at 127.0.0.1:4711");
+  };
+  CellController controller(Config(), {cell->Robot(), cell->Camera(), cell->Scanner()}, {},
+                            observer);
+  self = &controller;
+  const ClearReport r = controller.Run();
+  EXPECT_FALSE(r.cleared);
+  EXPECT_EQ(r.stop_requested_by, "the web page at 127.0.0.1:4711");
+  EXPECT_NE(r.stop_reason.find("stopped on request"), std::string::npos) << r.stop_reason;
+  EXPECT_NE(r.stop_reason.find("from the web page at 127.0.0.1:4711"), std::string::npos)
+      << r.stop_reason;
+  bool logged = false;
+  for (const std::string& line : r.log)
+    logged |= line.find("stop requested from the web page at 127.0.0.1:4711") != std::string::npos;
+  EXPECT_TRUE(logged);
+  EXPECT_EQ(r.pellets_removed, 1);
+  // Holding still: no command runs, the state no longer changes.
+  const hw::RobotState a = cell->Robot().LatestState();
+  std::this_thread::sleep_for(200ms);
+  EXPECT_EQ(a.stamp, cell->Robot().LatestState().stamp);
+  const Outcome o = Where(*cell);
+  EXPECT_EQ(o.lost, 0);
+  EXPECT_EQ(o.collector, 1);
+}
+
 TEST(ClearFaults, ACupThatDoesNotSealMovesOnAndTriesAgain) {
   auto cell = MakeCell(4, 3, 1);
   // The first two picks: the vacuum is cut every cycle of the command (a leaking cup).

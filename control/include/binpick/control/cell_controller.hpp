@@ -127,6 +127,10 @@ struct ClearReport {
   /// into the boat where it was picked, or still on the cup and why).
   std::string held_pellet_at_stop;
   bool held_pellet_put_back = false;
+  /// Who asked the run to stop ("" when nobody did), and the pauses asked for (from the web page).
+  std::string stop_requested_by;
+  int pauses = 0;
+  double paused_s = 0.0;  // on the cell clock, holding still in a pause
   // Time on the cell clock, s.
   double scan_s = 0.0;
   double perception_s = 0.0;  // wall time of perception (detect, and fusion when on), s
@@ -158,6 +162,10 @@ struct ClearObserver {
   std::function<void(const hw::Image&, const perception::TubeMouth&, const perception::ImageChange&,
                      bool clear)>
       tube_checked;
+  /// Every image of the boat from the camera home pose (after each scan and each pick).
+  std::function<void(const hw::Image&)> boat_image;
+  /// The grasp chosen for the next pick (its detection, pose and approach).
+  std::function<void(const GraspPlan&)> grasp_planned;
 };
 
 struct CellDevices {
@@ -178,8 +186,19 @@ class CellController {
   /// programming errors.
   ClearReport Run();
 
-  /// Ends Run() at the next state boundary (and stops the robot's current command). Thread-safe.
-  void RequestStop();
+  /// Ends Run() at the next state boundary (and stops the robot's current command): the arm holds
+  /// still. `from` says who asked ("Ctrl-C", "the web page at 127.0.0.1:4711"); the log and the
+  /// stop reason name it. Thread-safe, never blocks.
+  void RequestStop(const std::string& from = "the program");
+
+  /// Pauses after the current pick: the pellet in hand is placed and the boat imaged, then the
+  /// arm holds still until Resume() or RequestStop(). Thread-safe, never blocks; a pause already
+  /// asked for, or a resume with no pause, does nothing but say so in the log.
+  void RequestPause(const std::string& from);
+  void Resume(const std::string& from);
+  /// Asked to pause (and not resumed since); Waiting() says whether it already holds.
+  bool PauseRequested() const;
+  bool Waiting() const;
 
  private:
   struct Impl;
