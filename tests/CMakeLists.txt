@@ -169,3 +169,25 @@ add_test(NAME twin.krl_mutations
                  ${PROJECT_SOURCE_DIR}/krl ${CMAKE_CURRENT_BINARY_DIR}/krl_mutations)
 set_tests_properties(twin.krl_mutations PROPERTIES LABELS twin TIMEOUT 900)
 endif()
+
+# The operator's page in a real browser (tests/ui/browser.mjs): Debian's chromium, headless, driven
+# by playwright-core from control/ui/node_modules; each case starts binpick on a free loopback port.
+find_program(BINPICK_CHROMIUM chromium PATHS /usr/bin)
+if(NOT BINPICK_WITH_TWIN)
+  # (the cases clear boats on the twin)
+elseif(BINPICK_UI_BUILT AND BINPICK_CHROMIUM
+       AND EXISTS "${PROJECT_SOURCE_DIR}/control/ui/node_modules/playwright-core")
+  foreach(ui_case IN ITEMS live control token)
+    add_test(NAME ui.browser.${ui_case}
+             COMMAND ${BINPICK_NODE} ${CMAKE_CURRENT_SOURCE_DIR}/ui/browser.mjs ${ui_case}
+                     --binpick $<TARGET_FILE:binpick> --out ${CMAKE_CURRENT_BINARY_DIR}/ui-browser
+                     --scenes ${BINPICK_SCENES_DIR})
+    set_tests_properties(ui.browser.${ui_case} PROPERTIES LABELS browser TIMEOUT 900
+                         ENVIRONMENT BINPICK_CHROMIUM=${BINPICK_CHROMIUM})
+  endforeach()
+elseif(DEFINED ENV{CI})
+  message(FATAL_ERROR "binpick: the browser tests need node, control/ui/node_modules (npm ci) and "
+                      "chromium; ci/setup installs them")
+else()
+  message(WARNING "binpick: the browser tests are left out (no node, npm ci not run, or no chromium)")
+endif()
