@@ -175,8 +175,8 @@ async function control() {
     const c = await joints(page);
     await page.waitForTimeout(2000);
     const d = await joints(page);
+    // (It may stop where it paused: both are the camera home pose between two pellets.)
     check(c.n > b.n, 'the arm moved between the resume and the stop', `${b.n} then ${c.n} pose updates`);
-    check(!same(b.q, c.q), 'the arm is not where it paused', JSON.stringify(c.q));
     check(c.q && same(c.q, d.q), 'stopped, the arm holds still', `${JSON.stringify(c.q)} then ${JSON.stringify(d.q)}`);
     const banner = await page.$eval('#banner', (e) => e.textContent);
     check(/Stopped: stopped on request/.test(banner), 'the page says why it stopped', banner);
