@@ -60,8 +60,8 @@ std::unique_ptr<UiSession> UiSession::Start(const UiArgs& args, const hw::CellCo
 }
 
 UiSession::~UiSession() {
-  server_.reset();  // no more controls
-  bridge_.reset();
+  bridge_.reset();  // its worker's last messages out to the hub
+  server_.reset();  // then no more connections or controls
 }
 
 void UiSession::Attach(CellController* controller) {

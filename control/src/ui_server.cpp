@@ -128,6 +128,8 @@ struct UiServer::Impl : std::enable_shared_from_this<UiServer::Impl> {
   }
   http::response<http::string_body> Handle(const http::request<http::string_body>& req,
                                            const std::string& from);
+  // With a token the token decides; without one, only this machine's own loopback name.
+  bool access_ok_host(const http::request<http::string_body>& req) const;
   std::string OutputFile(const std::string& name, bool* ok) {
     std::lock_guard lock(outputs_mutex);
     *ok = false;
@@ -164,6 +166,15 @@ std::string Peer(const tcp::socket& socket) {
   const tcp::endpoint e = socket.remote_endpoint(ec);
   if (ec) return "the web page (peer unknown)";
   return "the web page at " + e.address().to_string() + ":" + std::to_string(e.port());
+}
+
+// Without a token the server is for this machine's own browser: the Host a request names must be
+// this machine's loopback, so that a page of another site whose name was made to resolve to
+// 127.0.0.1 (DNS rebinding) cannot reach it.
+bool LoopbackHost(const Request& req, std::uint16_t port) {
+  const std::string host(req[http::field::host]);
+  const std::string p = ":" + std::to_string(port);
+  return host == "127.0.0.1" + p || host == "localhost" + p;
 }
 
 // The page's own origin ("http://HOST") or none: a WebSocket from another is refused.
@@ -327,6 +338,12 @@ class HttpSession : public Connection, public std::enable_shared_from_this<HttpS
         spdlog::warn("ui: a WebSocket without the token refused from {}", from);
         return Send(JsonError(req, http::status::unauthorized, "the token is missing or wrong"));
       }
+      if (!server_->access_ok_host(req)) {
+        ++server_->refused;
+        spdlog::warn("ui: a WebSocket naming the host '{}' refused from {}",
+                     std::string(req[http::field::host]), from);
+        return Send(JsonError(req, http::status::forbidden, "not this machine's address"));
+      }
       if (!SameOrigin(req)) {
         ++server_->refused;
         spdlog::warn("ui: a WebSocket from the page of another origin ({}) refused from {}",
@@ -366,6 +383,12 @@ class HttpSession : public Connection, public std::enable_shared_from_this<HttpS
 
 }  // namespace
 
+bool UiServer::Impl::access_ok_host(const Request& req) const {
+  if (options.access.Required()) return true;
+  beast::error_code ec;
+  return LoopbackHost(req, acceptor.local_endpoint(ec).port());
+}
+
 void UiServer::Impl::Accept() {
   acceptor.async_accept(asio::make_strand(ioc),
                         [self = shared_from_this()](beast::error_code ec, tcp::socket socket) {
@@ -390,6 +413,14 @@ Response UiServer::Impl::Handle(const Request& req, const std::string& from) {
                      "the token is missing or wrong: open the address binpick printed");
   }
   if (path.empty()) return JsonError(req, http::status::bad_request, "not a path served here");
+  if (!access_ok_host(req)) {
+    ++refused;
+    spdlog::warn("ui: a request naming the host '{}' refused from {}",
+                 std::string(req[http::field::host]), from);
+    return JsonError(req, http::status::forbidden,
+                     "not this machine's address: without a token the page is served to "
+                     "http://127.0.0.1:PORT/ only");
+  }
 
   if (req.method() == http::verb::post) {
     constexpr std::string_view kControl = "/api/control/";
@@ -406,8 +437,8 @@ Response UiServer::Impl::Handle(const Request& req, const std::string& from) {
         nlohmann::json{{"control", name}, {"ok", r.ok}, {"message", r.message}}.dump() + "\n",
         "application/json");
   }
-  if (req.method() != http::verb::get && req.method() != http::verb::head)
-    return JsonError(req, http::status::method_not_allowed, "GET, HEAD or POST only");
+  if (req.method() != http::verb::get)
+    return JsonError(req, http::status::method_not_allowed, "GET or POST only");
 
   if (path == "/api/snapshot")
     return MakeResponse(req, http::status::ok, hub.SnapshotJson() + "\n", "application/json");

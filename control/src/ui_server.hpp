@@ -9,9 +9,12 @@
 //   POST /api/control/NAME          pause | resume | stop | dry-run; needs "X-Binpick-Control: 1"
 //   GET  /ws                        WebSocket: every topic's messages; {"control": NAME} to send
 //
-// With a token (ui_hub.hpp: UiAccess) every request and the upgrade must offer it, else 401. A
-// WebSocket upgrade from a page of another origin is refused (403), as is a control posted
-// without the header (which a page of another origin cannot add without the server's consent).
+// With a token (ui_hub.hpp: UiAccess) every request and the upgrade must offer it, else 401;
+// without one, a request must name this machine's loopback as its Host (127.0.0.1:PORT or
+// localhost:PORT), else 403, so that a site whose name was made to resolve to 127.0.0.1 (DNS
+// rebinding) gets nothing. A WebSocket upgrade from a page of another origin is refused (403), as
+// is a control posted without the header (which a page of another origin cannot add without the
+// server's consent).
 #pragma once
 
 #include <cstdint>

@@ -115,6 +115,19 @@ TEST(UiServer, ServesThePageAndTheSnapshotAndNothingOutsideItsFolder) {
   EXPECT_EQ(Request("127.0.0.1", port, http::verb::get, "/nothing.js").status, 404);
   EXPECT_EQ(Request("127.0.0.1", port, http::verb::get, "/api/output/report.json").status, 404);
   EXPECT_EQ(Request("127.0.0.1", port, http::verb::delete_, "/").status, 405);
+  // Without a token, only this machine's own name for it (DNS rebinding gets nothing).
+  EXPECT_EQ(Request("127.0.0.1", port, http::verb::get, "/api/snapshot",
+                    {{"Host", "attacker.example:" + std::to_string(port)}})
+                .status,
+            403);
+  EXPECT_EQ(Request("127.0.0.1", port, http::verb::get, "/",
+                    {{"Host", "localhost:" + std::to_string(port)}})
+                .status,
+            200);
+  auto rebound = Upgrade();
+  rebound.emplace_back("Host", "attacker.example:" + std::to_string(port));
+  rebound.emplace_back("Origin", "http://attacker.example:" + std::to_string(port));
+  EXPECT_EQ(Request("127.0.0.1", port, http::verb::get, "/ws", rebound).status, 403);
 }
 
 TEST(UiServer, BoundElsewhereEveryRequestAndTheUpgradeNeedTheToken) {

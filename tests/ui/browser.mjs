@@ -248,23 +248,16 @@ async function token() {
 
 // ---- screens: ci/ui-screens' pictures and figures -----------------------------------------------
 
-async function screens() {
-  const pellets = opt('pellets', '60');
-  const seed = opt('seed', '21');
-  const figures = { pellets: Number(pellets), seed: Number(seed) };
-  // The clearing without the page, then the same with it open.
-  const plainDir = join(out, 'screens-plain');
-  rmSync(plainDir, { recursive: true, force: true });
-  const plain = spawn(binpick, ['clear', '--pellets', pellets, '--layers', '3', '--seed', seed, '--report', plainDir],
+function clearingWithoutBrowser(pellets, seed, dir, extra) {
+  rmSync(dir, { recursive: true, force: true });
+  const proc = spawn(binpick, ['clear', '--pellets', pellets, '--layers', '3', '--seed', seed, '--report', dir, ...extra],
     { stdio: ['ignore', 'ignore', 'ignore'] });
-  const plainExit = await new Promise((done) => plain.on('exit', done));
-  const plainReport = JSON.parse(readFileSync(join(plainDir, 'report.json'), 'utf8'));
-  console.log(`without the page: exit ${plainExit}, ${plainReport.wall_time_s.toFixed(1)} s wall`);
+  return new Promise((done) => proc.on('exit', () => done(JSON.parse(readFileSync(join(dir, 'report.json'), 'utf8')))));
+}
 
-  const report = join(out, 'screens-run');
-  rmSync(report, { recursive: true, force: true });
-  const t0 = Date.now();
-  const run = startBinpick(['clear', '--pellets', pellets, '--layers', '3', '--seed', seed, '--report', report,
+async function clearingWatched(pellets, seed, dir, figures, pictures) {
+  rmSync(dir, { recursive: true, force: true });
+  const run = startBinpick(['clear', '--pellets', pellets, '--layers', '3', '--seed', seed, '--report', dir,
     '--ui', '127.0.0.1:0', '--ui-stay'], 'screens');
   const url = await run.url;
   const browser = await launch();
@@ -275,36 +268,67 @@ async function screens() {
       const fcp = performance.getEntriesByName('first-contentful-paint')[0];
       return { first_contentful_paint_ms: fcp?.startTime, dom_content_loaded_ms: nav?.domContentLoadedEventEnd };
     });
-    Object.assign(figures, paint);
-    console.log(`first contentful paint ${paint.first_contentful_paint_ms?.toFixed(0)} ms`);
+    (figures.first_contentful_paint_ms ??= []).push(paint.first_contentful_paint_ms);
+    (figures.dom_content_loaded_ms ??= []).push(paint.dom_content_loaded_ms);
     await waitBody(page, 'detections', 'Number(v) > 0', 300000);
     await page.waitForFunction(() => Number(document.querySelector('#counters [data-key="placed"]').textContent) >= 5, null, { timeout: 300000, polling: 500 });
     figures.scan_points_shown = await page.evaluate(() => window.binpick.scanPoints);
     figures.detections_shown = await page.evaluate(() => window.binpick.detections);
-    figures.fps_while_clearing = await page.evaluate(() => window.binpick.fps(4000));
-    await page.screenshot({ path: join(out, 'clearing.png') });
+    (figures.fps_while_clearing ??= []).push(await page.evaluate(() => window.binpick.fps(4000)));
+    if (pictures) await page.screenshot({ path: join(out, 'clearing.png') });
     await waitBody(page, 'report', 'v === "shown"', 900000);
-    figures.wall_s_with_page_open_process = (Date.now() - t0) / 1000;
     // The 3D view with the last 60-pellet scan's detections, the cell idle: its frame rate.
     await page.click('#end-close');
-    figures.fps_idle = await page.evaluate(() => window.binpick.fps(5000));
-    await page.screenshot({ path: join(out, 'clearing-3d.png') });
-    await page.evaluate(() => { document.getElementById('end').hidden = false; });
-    await page.screenshot({ path: join(out, 'end.png') });
+    (figures.fps_idle ??= []).push(await page.evaluate(() => window.binpick.fps(5000)));
+    if (pictures) {
+      await page.screenshot({ path: join(out, 'clearing-3d.png') });
+      await page.evaluate(() => { document.getElementById('end').hidden = false; });
+      await page.screenshot({ path: join(out, 'end.png') });
+    }
   } finally {
     await browser.close();
   }
   await stopBinpick(run);
-  const withReport = JSON.parse(readFileSync(join(report, 'report.json'), 'utf8'));
-  figures.wall_s_without_page = plainReport.wall_time_s;
-  figures.wall_s_with_page = withReport.wall_time_s;
-  figures.wall_ratio_with_over_without = withReport.wall_time_s / plainReport.wall_time_s;
-  figures.sim_s_without_page = plainReport.sim_time_s;
-  figures.sim_s_with_page = withReport.sim_time_s;
-  figures.same_clearing = plainReport.attempts === withReport.attempts && plainReport.scans === withReport.scans;
+  return JSON.parse(readFileSync(join(dir, 'report.json'), 'utf8'));
+}
+
+const median = (v) => {
+  const s = [...v].sort((x, y) => x - y);
+  return s.length % 2 ? s[(s.length - 1) / 2] : (s[s.length / 2 - 1] + s[s.length / 2]) / 2;
+};
+
+async function screens() {
+  const pellets = opt('pellets', '60');
+  const seed = opt('seed', '21');
+  const repeats = Number(opt('repeats', '1'));
+  const figures = { pellets: Number(pellets), seed: Number(seed), repeats };
+  // The same clearing three ways, in turn: without the page; with the page served and no browser
+  // on it; with the page open in Chromium (on the same 2 cores: the browser's own drawing counts).
+  const wall = { without_page: [], page_served_no_browser: [], page_open: [] };
+  const sim = new Set();
+  const attempts = new Set();
+  for (let i = 0; i < repeats; ++i) {
+    const a = await clearingWithoutBrowser(pellets, seed, join(out, 'screens-plain'), []);
+    const b = await clearingWithoutBrowser(pellets, seed, join(out, 'screens-served'), ['--ui', '127.0.0.1:0']);
+    const c = await clearingWatched(pellets, seed, join(out, 'screens-run'), figures, i === repeats - 1);
+    for (const [k, r] of [['without_page', a], ['page_served_no_browser', b], ['page_open', c]]) {
+      wall[k].push(r.wall_time_s);
+      sim.add(r.sim_time_s.toFixed(3));
+      attempts.add(`${r.attempts}/${r.scans}/${r.success}`);
+    }
+    console.log(`repeat ${i + 1}: ${a.wall_time_s.toFixed(1)} s without the page, ${b.wall_time_s.toFixed(1)} s served, ${c.wall_time_s.toFixed(1)} s open`);
+  }
+  figures.wall_s = wall;
+  figures.wall_s_median = Object.fromEntries(Object.entries(wall).map(([k, v]) => [k, median(v)]));
+  figures.ratio_served_over_without = figures.wall_s_median.page_served_no_browser / figures.wall_s_median.without_page;
+  figures.ratio_open_over_without = figures.wall_s_median.page_open / figures.wall_s_median.without_page;
+  for (const k of ['first_contentful_paint_ms', 'dom_content_loaded_ms', 'fps_while_clearing', 'fps_idle'])
+    figures[`${k}_median`] = median(figures[k]);
+  figures.sim_s = [...sim];
   writeFileSync(join(out, 'ui_figures.json'), `${JSON.stringify(figures, null, 2)}\n`);
   console.log(JSON.stringify(figures, null, 2));
-  check(figures.same_clearing, 'the page changes nothing of the clearing (same attempts and scans)');
+  check(sim.size === 1 && attempts.size === 1, 'the page changes nothing of the clearing (same simulated time, attempts, scans)',
+    `${[...sim].join(', ')} s; ${[...attempts].join(', ')}`);
 }
 
 const cases = { live, control, token, screens };

@@ -14,9 +14,9 @@ function applyPose(object, pose) {
   object.rotation.set(c, b, a, 'ZYX');
 }
 
-// A colour for t in [0, 1]: dark blue, cyan, yellow, white (height).
+// A grey for t in [0, 1], dark at the floor to white above (the detections carry the colour).
 function heightColour(t, out) {
-  const stops = [[0.1, 0.12, 0.45], [0.1, 0.7, 0.85], [0.98, 0.85, 0.2], [1, 1, 1]];
+  const stops = [[0.22, 0.24, 0.28], [0.45, 0.5, 0.62], [0.78, 0.8, 0.86], [1, 1, 1]];
   const u = Math.min(0.999, Math.max(0, t)) * (stops.length - 1);
   const i = Math.floor(u);
   const f = u - i;
@@ -81,12 +81,20 @@ export class View3D {
     this.resize();
     new ResizeObserver(() => this.resize()).observe(container);
     this.spinning = false;
-    const loop = () => {
+    this.interacting = false;
+    this.controls.addEventListener('start', () => { this.interacting = true; });
+    this.controls.addEventListener('end', () => { this.interacting = false; });
+    // Updates from the cell (the arm's poses come at up to 20 Hz) are drawn at most 12 times a
+    // second; the view follows the operator's hand at the display's rate.
+    let last = 0;
+    const loop = (now) => {
       if (this.spinning) this.controls.update();
-      if (this.dirty || this.spinning) {
+      const moving = this.spinning || this.interacting;
+      if ((this.dirty && now - last > 80) || moving) {
         this.renderer.render(this.scene, this.camera);
         ++this.frames;
         this.dirty = false;
+        last = now;
       }
       requestAnimationFrame(loop);
     };
@@ -158,9 +166,10 @@ export class View3D {
     this.tubeMouth = new THREE.Vector3(...t.pose.xyz_mm);
     this.cellGroup = g;
     this.scene.add(g);
-    const target = new THREE.Vector3(b.pose.xyz_mm[0] - 60, (b.pose.xyz_mm[1] + t.pose.xyz_mm[1]) / 2,
-      b.pose.xyz_mm[2]);
-    this.camera.position.add(new THREE.Vector3().subVectors(target, this.controls.target));
+    // Looking at the boat and the tube from the front right, the arm's last links in view.
+    const target = new THREE.Vector3((b.pose.xyz_mm[0] + t.pose.xyz_mm[0]) / 2,
+      (b.pose.xyz_mm[1] + t.pose.xyz_mm[1]) / 2, b.pose.xyz_mm[2] + 40);
+    this.camera.position.copy(target).add(new THREE.Vector3(620, -820, 700));
     this.controls.target.copy(target);
     this.controls.update();
     this.rodRadius = (cell.gripper?.rod_diameter_mm ?? 10) / 2;
@@ -250,8 +259,7 @@ export class View3D {
     this.detectionMeshes = new Map();
     for (const d of items) {
       const mesh = new THREE.Mesh(geometry, new THREE.MeshStandardMaterial({
-        color: POSTURE_COLOURS[d.posture] ?? 0xaaaaaa, transparent: true, opacity: 0.8,
-        roughness: 0.5 }));
+        color: POSTURE_COLOURS[d.posture] ?? 0xaaaaaa, roughness: 0.5 }));
       mesh.position.set(...d.centre_mm);
       mesh.quaternion.setFromUnitVectors(up, new THREE.Vector3(...d.axis).normalize());
       const holder = new THREE.Group();
@@ -274,7 +282,6 @@ export class View3D {
     for (const [k, mesh] of this.detectionMeshes) {
       const on = k === rank;
       mesh.material.emissive?.set(on ? 0xf2b134 : 0x000000);
-      mesh.material.opacity = on ? 1 : 0.8;
       mesh.scale.setScalar(on ? 1.2 : 1);
     }
   }
