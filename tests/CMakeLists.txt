@@ -177,7 +177,7 @@ if(NOT BINPICK_WITH_TWIN)
   # (the cases clear boats on the twin)
 elseif(BINPICK_UI_BUILT AND BINPICK_CHROMIUM
        AND EXISTS "${PROJECT_SOURCE_DIR}/control/ui/node_modules/playwright-core")
-  foreach(ui_case IN ITEMS live control token)
+  foreach(ui_case IN ITEMS live kuka control token)
     add_test(NAME ui.browser.${ui_case}
              COMMAND ${BINPICK_NODE} ${CMAKE_CURRENT_SOURCE_DIR}/ui/browser.mjs ${ui_case}
                      --binpick $<TARGET_FILE:binpick> --out ${CMAKE_CURRENT_BINARY_DIR}/ui-browser

@@ -5,6 +5,8 @@
 //   node tests/ui/browser.mjs CASE --binpick PATH --out DIR [--scenes DIR]
 //     live    a short twin clearing: the scan and detections shown, the counters against
 //             report.json at the end, screenshots during and at the end
+//     kuka    a 3-pellet clearing through the KUKA twin: the arm from the driver's pose stream,
+//             the counters against report.json
 //     control pause (the arm holds still), resume, stop (the arm holds still, the report says
 //             who stopped it)
 //     token   bound to 127.0.0.2: every request and the socket refused without the token; the
@@ -134,6 +136,35 @@ async function live() {
   }
   const { code } = await stopBinpick(run);
   check(code === 0, 'binpick cleared the boat and ended on Ctrl-C', `exit code ${code}`);
+}
+
+// ---- kuka: the same page through the KUKA twin (the driver, the KRL program, RSI) --------------
+
+async function kuka() {
+  const report = join(out, 'kuka-run');
+  rmSync(report, { recursive: true, force: true });
+  const run = startBinpick(['clear', '--robot', 'kuka-twin', '--pellets', '3', '--layers', '1', '--seed', '4',
+    '--report', report, '--ui', '127.0.0.1:0', '--ui-stay'], 'kuka');
+  const url = await run.url;
+  const browser = await launch();
+  try {
+    const { page } = await openPage(browser, url);
+    await waitBody(page, 'mode', 'v === "kuka-twin"', 20000);
+    check(/KUKA twin/.test(await page.$eval('#mode', (e) => e.textContent)), 'the page says the KUKA twin');
+    await waitBody(page, 'report', 'v === "shown"', 600000);
+    const rep = JSON.parse(readFileSync(join(report, 'report.json'), 'utf8'));
+    for (const [key, want] of [['placed', rep.pellets_placed_by_controller], ['attempts', rep.attempts], ['scans', rep.scans]]) {
+      const got = await counter(page, key);
+      check(got === String(want), `the page's ${key} is report.json's`, `${got} against ${want}`);
+    }
+    const n = await page.evaluate(() => window.binpick.robotUpdates);
+    check(n > 20, "the arm followed the KUKA driver's pose stream", `${n} pose updates`);
+    check(rep.success === true, 'the boat was cleared through the KRL program', rep.stop_reason);
+  } finally {
+    await browser.close();
+  }
+  const { code } = await stopBinpick(run);
+  check(code === 0, 'binpick ended on Ctrl-C', `exit code ${code}`);
 }
 
 // ---- control: pause, resume, stop ---------------------------------------------------------------
@@ -331,7 +362,7 @@ async function screens() {
     `${[...sim].join(', ')} s; ${[...attempts].join(', ')}`);
 }
 
-const cases = { live, control, token, screens };
+const cases = { live, kuka, control, token, screens };
 if (!cases[testCase]) {
   console.error(`usage: browser.mjs ${Object.keys(cases).join('|')} --binpick PATH --out DIR`);
   process.exit(2);
