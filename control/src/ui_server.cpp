@@ -87,6 +87,7 @@ struct UiServer::Impl : std::enable_shared_from_this<UiServer::Impl> {
   std::set<std::string> outputs;
   std::atomic<bool> stopping{false};
   std::vector<std::weak_ptr<Connection>> connections;  // the server's thread only
+  std::set<UiHub::ClientId> clients;  // joined to the hub, the server's thread only
 
   Impl(UiHub& h, UiServerOptions o) : hub(h), options(std::move(o)) {}
 
@@ -208,7 +209,7 @@ class WsSession : public Connection, public std::enable_shared_from_this<WsSessi
 
  private:
   void OnAccept(beast::error_code ec) {
-    if (ec) return;
+    if (ec || closed_) return;  // (aborted by the server's end while the handshake went out)
     ++server_->websockets;
     std::weak_ptr<WsSession> weak = shared_from_this();
     auto executor = ws_.get_executor();
@@ -218,6 +219,7 @@ class WsSession : public Connection, public std::enable_shared_from_this<WsSessi
       });
     });
     joined_ = true;
+    server_->clients.insert(id_);
     Read();
   }
 
@@ -267,7 +269,10 @@ class WsSession : public Connection, public std::enable_shared_from_this<WsSessi
   void Close() {
     if (closed_) return;
     closed_ = true;
-    if (joined_) server_->hub.Leave(id_);
+    if (joined_) {
+      server_->hub.Leave(id_);
+      server_->clients.erase(id_);
+    }
   }
 
  public:
@@ -499,6 +504,10 @@ UiServer::~UiServer() {
     std::this_thread::sleep_for(std::chrono::milliseconds(5));
   impl_->ioc.stop();
   if (impl_->thread.joinable()) impl_->thread.join();
+  // No client of this server stays in the hub: its wake-up would post to an executor that goes
+  // with the server.
+  for (const UiHub::ClientId id : impl_->clients) impl_->hub.Leave(id);
+  impl_->clients.clear();
 }
 
 std::uint16_t UiServer::Port() const {
