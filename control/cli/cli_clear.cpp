@@ -133,11 +133,7 @@ int Clear(CliContext& ctx, const ClearArgs& a) {
   ClearReport r;
   {
     if (ui) ui->Attach(&controller);
-    InterruptGuard interrupts([&controller] {
-      std::fputs("binpick clear: interrupted: stopping the robot (once more to end at once)\n",
-                 stderr);
-      controller.RequestStop(kSignalSource);
-    });
+    const InterruptGuard interrupts = StopOnInterrupt(controller, "binpick clear");
     r = controller.Run();
     if (ui) ui->Attach(nullptr);
   }

@@ -67,11 +67,7 @@ int ClearCell(CliContext& ctx, const hw::CellConfig& cfg, const std::string& rep
   {
     CellController controller(cfg, rig->Devices(), ClearOptions{}, observer);
     if (ui) ui->Attach(&controller);
-    InterruptGuard interrupts([&controller] {
-      std::fputs("binpick clear: interrupted: stopping the robot (once more to end at once)\n",
-                 stderr);
-      controller.RequestStop(kSignalSource);
-    });
+    const InterruptGuard interrupts = StopOnInterrupt(controller, "binpick clear");
     r = controller.Run();
     if (ui) ui->Attach(nullptr);
   }

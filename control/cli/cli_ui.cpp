@@ -98,20 +98,24 @@ UiControlResult UiSession::Control(const std::string& name, const std::string& f
   return {true, "stopping: the robot holds still"};
 }
 
-void UiSession::Finish(const ClearReport& r, const nlohmann::json& report,
-                       const std::filesystem::path& folder) {
-  Attach(nullptr);
+void UiSession::ServeReport(const nlohmann::json& report, const std::filesystem::path& folder) {
   std::vector<std::string> names;
   if (report.contains("pictures") && report["pictures"].is_array())
     for (const auto& p : report["pictures"])
       if (p.is_string()) names.push_back(p.get<std::string>());
   names.push_back("report.json");
   server_->ServeOutputs(folder, names);
+}
+
+void UiSession::Finish(const ClearReport& r, const nlohmann::json& report,
+                       const std::filesystem::path& folder) {
+  Attach(nullptr);
+  ServeReport(report, folder);
   bridge_->Finished(r, report);
   // The last messages out to the pages that are connected (a page that is not loses nothing
-  // but this run's end).
+  // but this run's end): the bridge's worker publishes them, the server sends them.
   const auto deadline = std::chrono::steady_clock::now() + std::chrono::seconds(3);
-  std::this_thread::sleep_for(std::chrono::milliseconds(150));  // the bridge's worker publishes
+  bridge_->Flush(std::chrono::seconds(2));
   while (std::chrono::steady_clock::now() < deadline && !hub_.Drained())
     std::this_thread::sleep_for(std::chrono::milliseconds(20));
 }
@@ -125,12 +129,7 @@ void UiSession::ShowReport(const std::filesystem::path& folder) {
   }
   try {
     const nlohmann::json report = nlohmann::json::parse(hw::ReadRegularFile(file, 64u << 20));
-    std::vector<std::string> names;
-    if (report.contains("pictures") && report["pictures"].is_array())
-      for (const auto& p : report["pictures"])
-        if (p.is_string()) names.push_back(p.get<std::string>());
-    names.push_back("report.json");
-    server_->ServeOutputs(folder, names);
+    ServeReport(report, folder);
     ClearReport r;
     r.cleared = report.value("cleared", false);
     r.stop_reason = report.value("stop_reason", std::string());

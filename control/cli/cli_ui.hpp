@@ -59,6 +59,8 @@ class UiSession {
  private:
   UiSession() = default;
   UiControlResult Control(const std::string& name, const std::string& from);
+  /// The report's pictures and report.json itself served from `folder`.
+  void ServeReport(const nlohmann::json& report, const std::filesystem::path& folder);
 
   UiArgs args_;
   UiHub hub_;

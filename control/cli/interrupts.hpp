@@ -3,6 +3,7 @@
 #pragma once
 
 #include <atomic>
+#include <cstdio>
 #include <functional>
 #include <thread>
 
@@ -29,5 +30,16 @@ class InterruptGuard {
 
 /// Where every command says who stopped the run on a signal.
 inline constexpr const char* kSignalSource = "Ctrl-C or SIGTERM (the terminal)";
+
+/// A guard that asks `stop(kSignalSource)` on the first signal, saying so on stderr as `command`
+/// ("binpick clear").
+template <typename Stoppable>
+InterruptGuard StopOnInterrupt(Stoppable& target, const char* command) {
+  return InterruptGuard([&target, command] {
+    std::fprintf(stderr, "%s: interrupted: stopping the robot (once more to end at once)\n",
+                 command);
+    target.RequestStop(kSignalSource);
+  });
+}
 
 }  // namespace binpick::control::internal

@@ -202,6 +202,11 @@ struct UiBridge::Impl {
   std::optional<nlohmann::json> report;
   std::optional<nlohmann::json> idle;
 
+  // Flush(): handed (each record counts one), published (what the worker took has gone out).
+  std::uint64_t handed = 0;
+  std::uint64_t published = 0;
+  std::condition_variable flushed;
+
   std::thread worker;
 
   Impl(UiHub& h, const hw::CellConfig& c, Options o)
@@ -285,6 +290,7 @@ struct UiBridge::Impl {
     for (;;) {
       changed.wait_for(lock, std::chrono::milliseconds(50));
       const bool stop = quit;
+      const std::uint64_t taking = handed;
       // Take what is there; the work is done without the lock.
       std::optional<hw::Image> boat = std::move(boat_image);
       boat_image.reset();
@@ -415,6 +421,8 @@ struct UiBridge::Impl {
         spdlog::warn("ui: a record for the page failed: {}", e.what());
       }
       lock.lock();
+      published = taking;
+      flushed.notify_all();
       if (stop) return;
     }
   }
@@ -448,6 +456,7 @@ struct UiBridge::Impl {
     }
     if (log.size() > 300) log.erase(log.begin(), log.end() - 300);
     state_dirty = true;
+    ++handed;
     changed.notify_one();
   }
 };
@@ -492,18 +501,21 @@ ClearObserver UiBridge::Wrap(ClearObserver inner, std::function<int()> pellets_l
     impl->scan_detections = static_cast<int>(d.detections.size());
     impl->placed_at_scan = impl->placed;
     impl->state_dirty = true;
+    ++impl->handed;
     impl->changed.notify_one();
   };
   o.boat_image = [impl, inner](const hw::Image& image) {
     if (inner.boat_image) inner.boat_image(image);
     std::lock_guard lock(impl->mutex);
     impl->boat_image = image;
+    ++impl->handed;
     impl->changed.notify_one();
   };
   o.tube_located = [impl, inner](const hw::Image& image, const perception::TubeMouth& m) {
     if (inner.tube_located) inner.tube_located(image, m);
     std::lock_guard lock(impl->mutex);
     impl->tube_view = Impl::TubeView{image, m, m.found, true};
+    ++impl->handed;
     impl->changed.notify_one();
   };
   o.tube_checked = [impl, inner](const hw::Image& image, const perception::TubeMouth& m,
@@ -511,12 +523,14 @@ ClearObserver UiBridge::Wrap(ClearObserver inner, std::function<int()> pellets_l
     if (inner.tube_checked) inner.tube_checked(image, m, change, clear);
     std::lock_guard lock(impl->mutex);
     impl->tube_view = Impl::TubeView{image, m, clear, false};
+    ++impl->handed;
     impl->changed.notify_one();
   };
   o.grasp_planned = [impl, inner](const GraspPlan& g) {
     if (inner.grasp_planned) inner.grasp_planned(g);
     std::lock_guard lock(impl->mutex);
     impl->grasp = g;
+    ++impl->handed;
     impl->changed.notify_one();
   };
   return o;
@@ -527,6 +541,7 @@ void UiBridge::Line(const std::string& line) {
   impl_->log.push_back(line);
   if (impl_->log.size() > 300) impl_->log.erase(impl_->log.begin());
   impl_->log_dirty = true;
+  ++impl_->handed;
   impl_->changed.notify_one();
 }
 
@@ -543,12 +558,21 @@ void UiBridge::Finished(const ClearReport& r, const nlohmann::json& report) {
   impl_->state_dirty = true;
   impl_->report = nlohmann::json{{"report", report},
                                  {"pictures", report.value("pictures", nlohmann::json::array())}};
+  ++impl_->handed;
   impl_->changed.notify_one();
+}
+
+void UiBridge::Flush(std::chrono::milliseconds timeout) {
+  std::unique_lock lock(impl_->mutex);
+  const std::uint64_t want = impl_->handed;
+  impl_->changed.notify_one();
+  impl_->flushed.wait_for(lock, timeout, [&] { return impl_->published >= want; });
 }
 
 void UiBridge::Idle(const nlohmann::json& idle) {
   std::lock_guard lock(impl_->mutex);
   impl_->idle = idle;
+  ++impl_->handed;
   impl_->changed.notify_one();
 }
 

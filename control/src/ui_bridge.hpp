@@ -18,6 +18,7 @@
 //   report      at the end: report.json and its pictures' names
 #pragma once
 
+#include <chrono>
 #include <cstdint>
 #include <functional>
 #include <memory>
@@ -69,6 +70,8 @@ class UiBridge {
   void Finished(const ClearReport& r, const nlohmann::json& report);
   /// The idle page's devices and dry run.
   void Idle(const nlohmann::json& idle);
+  /// Waits (up to `timeout`) until the worker has published everything handed to it so far.
+  void Flush(std::chrono::milliseconds timeout);
 
  private:
   struct Impl;

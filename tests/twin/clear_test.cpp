@@ -3,8 +3,10 @@
 // tube that is not where it should be, a camera that stops answering). The twin's ground truth
 // says where every pellet ended.
 #include <atomic>
+#include <cstring>
 #include <filesystem>
 #include <fstream>
+#include <map>
 #include <memory>
 #include <sstream>
 #include <thread>
@@ -23,6 +25,8 @@
 #include "clear_output.hpp"
 #include "test_config.hpp"
 #include "twin_cell.hpp"
+#include "ui_bridge.hpp"
+#include "ui_hub.hpp"
 
 namespace binpick::control {
 namespace {
@@ -434,6 +438,74 @@ TEST(ClearControls, AStopFromThePageHoldsTheArmAndTheReportSaysWhoAskedForIt) {
   const Outcome o = Where(*cell);
   EXPECT_EQ(o.lost, 0);
   EXPECT_EQ(o.collector, 1);
+}
+
+TEST(ClearControls, ThePagesRecordsOfAClearingArriveWholeWhileAClientTakesThem) {
+  // The bridge on the controller's observer, the hub read by a client thread as the server's
+  // would: every topic arrives, each message whole, and the last state is the report's.
+  auto cell = MakeCell(3, 8, 1);
+  internal::UiHub hub;
+  internal::UiBridge bridge(hub, Config(), {});
+  bridge.FollowRobot(&cell->Robot());
+  std::atomic<bool> done{false};
+  std::map<std::string, nlohmann::json> last;
+  std::map<std::string, int> count;
+  int clouds = 0;
+  std::uint32_t cloud_points = 0;
+  std::thread client([&] {
+    const internal::UiHub::ClientId id = hub.Join({});
+    internal::UiFrame f;
+    for (;;) {
+      const bool finishing = done.load();
+      while (hub.Take(id, &f)) {
+        if (f.binary) {
+          ++clouds;
+          ASSERT_EQ(f.data->substr(0, 4), "BPC1");
+          std::memcpy(&cloud_points, f.data->data() + 4, 4);
+          EXPECT_EQ(f.data->size(), 8 + 12 * static_cast<std::size_t>(cloud_points));
+          continue;
+        }
+        const nlohmann::json m = nlohmann::json::parse(*f.data);  // whole, or this throws
+        last[m["topic"]] = m["data"];
+        ++count[m["topic"]];
+      }
+      if (finishing) break;
+      std::this_thread::sleep_for(2ms);
+    }
+    hub.Leave(id);
+  });
+  CellController controller(Config(), {cell->Robot(), cell->Camera(), cell->Scanner()}, {},
+                            bridge.Wrap({}, [] { return 0; }));
+  bridge.Controller(&controller);
+  const ClearReport r = controller.Run();
+  bridge.Controller(nullptr);
+  bridge.FollowRobot(nullptr);
+  bridge.Finished(r, nlohmann::json{{"cleared", r.cleared}, {"pictures", {"a.png"}}});
+  bridge.Flush(5s);
+  done = true;
+  client.join();
+  ASSERT_TRUE(r.cleared) << r.stop_reason;
+  for (const char* topic :
+       {"cell", "robot", "scan", "detections", "grasp", "camera", "tube", "state", "log", "report"})
+    EXPECT_TRUE(last.count(topic)) << topic << " never came";
+  EXPECT_GE(clouds, 1);
+  EXPECT_GT(cloud_points, 1000u);
+  EXPECT_LE(cloud_points, 40000u);
+  const nlohmann::json& st = last["state"];
+  EXPECT_EQ(st["state"], "Cleared");
+  EXPECT_EQ(st["finished"], true);
+  EXPECT_EQ(st["counters"]["placed"], r.pellets_removed);
+  EXPECT_EQ(st["counters"]["attempts"], r.attempts);
+  EXPECT_EQ(st["counters"]["scans"], r.scans);
+  EXPECT_EQ(st["cycle_times_s"].size(), static_cast<std::size_t>(r.pellets_removed));
+  EXPECT_NEAR(st["cycle_s_mean"].get<double>(), r.total_s / r.pellets_removed, 1e-9);
+  EXPECT_EQ(last["log"]["lines"].size(), r.log.size());
+  EXPECT_EQ(last["report"]["pictures"][0], "a.png");
+  EXPECT_TRUE(last["tube"]["mouth"]["found"].get<bool>());
+  EXPECT_GT(last["camera"]["png_base64"].get<std::string>().size(), 1000u);
+  EXPECT_EQ(last["robot"]["frames_mm"].size(),
+            8u);  // the base, the 6 axes' (the flange last), the TCP
+  EXPECT_GE(count["robot"], 10);
 }
 
 TEST(ClearFaults, ACupThatDoesNotSealMovesOnAndTriesAgain) {
