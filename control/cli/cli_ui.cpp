@@ -21,14 +21,35 @@
 namespace binpick::control::internal {
 
 void AddUiOptions(CLI::App& command, UiArgs& a) {
-  command.add_option("--ui", a.ui,
-                     "serve the operator's page at [ADDRESS:]PORT (ADDRESS 127.0.0.1 unless given; "
-                     "any other needs a token; PORT 0 picks a free one)");
-  command.add_option("--ui-token", a.token,
-                     "the page's token (16 characters or more); bound to an address other than "
-                     "127.0.0.1 without one, a token is generated and printed");
-  command.add_flag("--ui-stay", a.stay,
-                   "keep serving the page after the run, until Ctrl-C (to look at the report)");
+  // Checked as the command line is read: a bad value is a usage error (exit 2), named.
+  const auto checked = [](std::function<void(const std::string&)> parse, const char* what) {
+    return CLI::Validator(
+        [parse](std::string& value) -> std::string {
+          try {
+            parse(value);
+          } catch (const std::exception& e) {
+            return e.what();
+          }
+          return "";
+        },
+        what);
+  };
+  CLI::Option* ui =
+      command
+          .add_option("--ui", a.ui,
+                      "serve the operator's page at [ADDRESS:]PORT (ADDRESS 127.0.0.1 unless "
+                      "given; any other needs a token; PORT 0 picks a free one)")
+          ->check(checked([](const std::string& v) { ParseUiEndpoint(v); }, "[ADDRESS:]PORT"));
+  command
+      .add_option("--ui-token", a.token,
+                  "the page's token (16 characters or more); bound to an address other than "
+                  "127.0.0.1 without one, a token is generated and printed")
+      ->check(checked([](const std::string& v) { MakeUiAccess("127.0.0.1", v); }, "TOKEN"))
+      ->needs(ui);
+  command
+      .add_flag("--ui-stay", a.stay,
+                "keep serving the page after the run, until Ctrl-C (to look at the report)")
+      ->needs(ui);
 }
 
 std::unique_ptr<UiSession> UiSession::Start(const UiArgs& args, const hw::CellConfig& cfg,

@@ -38,7 +38,7 @@ function rankSprite(text) {
   g.fillText(text, 32, 16);
   const texture = new THREE.CanvasTexture(canvas);
   const sprite = new THREE.Sprite(new THREE.SpriteMaterial({ map: texture, depthTest: false }));
-  sprite.scale.set(12, 6, 1);
+  sprite.scale.set(22, 11, 1);
   sprite.renderOrder = 10;
   return sprite;
 }
@@ -167,9 +167,9 @@ export class View3D {
     this.cellGroup = g;
     this.scene.add(g);
     // Looking at the boat and the tube from the front right, the arm's last links in view.
-    const target = new THREE.Vector3((b.pose.xyz_mm[0] + t.pose.xyz_mm[0]) / 2,
-      (b.pose.xyz_mm[1] + t.pose.xyz_mm[1]) / 2, b.pose.xyz_mm[2] + 40);
-    this.camera.position.copy(target).add(new THREE.Vector3(620, -820, 700));
+    const target = new THREE.Vector3(0.7 * b.pose.xyz_mm[0] + 0.3 * t.pose.xyz_mm[0],
+      0.7 * b.pose.xyz_mm[1] + 0.3 * t.pose.xyz_mm[1], b.pose.xyz_mm[2] + 40);
+    this.camera.position.copy(target).add(new THREE.Vector3(560, -720, 640));
     this.controls.target.copy(target);
     this.controls.update();
     this.rodRadius = (cell.gripper?.rod_diameter_mm ?? 10) / 2;
@@ -266,7 +266,7 @@ export class View3D {
       holder.add(mesh);
       if (d.rank <= 25) {
         const label = rankSprite(String(d.rank));
-        label.position.set(d.centre_mm[0], d.centre_mm[1], d.centre_mm[2] + 14);
+        label.position.set(d.centre_mm[0], d.centre_mm[1], d.centre_mm[2] + 16);
         holder.add(label);
       }
       this.detectionGroup.add(holder);
