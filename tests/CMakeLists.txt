@@ -103,6 +103,14 @@ binpick_cli_test(usage_error 2 "Run with --help"
                  robot fk 1 2 3)
 binpick_cli_test(clear_fusion_flags_both 2 "give one, not both"
                  clear --fusion --no-fusion)
+binpick_cli_test(ui_address_not_ipv4 2 "'localhost' is not an IPv4 address"
+                 clear --ui localhost:8080)
+binpick_cli_test(ui_port_out_of_range 2 "'65536' is outside 0 to 65535"
+                 ui --ui 127.0.0.1:65536)
+binpick_cli_test(ui_token_too_short 2 "a token needs at least 16"
+                 clear --ui 127.0.0.2:0 --ui-token tooshort)
+binpick_cli_test(ui_token_needs_ui 2 "--ui-token requires --ui"
+                 clear --ui-token 0123456789abcdef)
 
 # Benchmarks: built with the tests, run by ci/bench (not by ctest: timings are not assertions).
 find_package(benchmark REQUIRED)
