@@ -110,15 +110,9 @@ int Clear(CliContext& ctx, const ClearArgs& a) {
                   rate, sim, wall, eta);
     return "pellets left " + std::to_string(left) + " | " + ProgressCounts(r) + tail;
   });
-  // The page stops following the robot before the twin's cell goes, whatever ends the command.
-  struct Unfollow {
-    UiSession* session;
-    ~Unfollow() {
-      if (session) session->Bridge().FollowRobot(nullptr);
-    }
-  } unfollow{ui.get()};
+  // The page follows the twin's robot until just before the cell goes, whatever ends the command.
+  const UiFollowing following(ui.get(), cell->Robot());
   if (ui) {
-    ui->Bridge().FollowRobot(&cell->Robot());
     observer = ui->Bridge().Wrap(std::move(observer), [&] {
       std::lock_guard lock(cell->world.Mutex());  // the KUKA twin's controller steps it
       int left = 0;
@@ -132,10 +126,9 @@ int Clear(CliContext& ctx, const ClearArgs& a) {
                             observer);
   ClearReport r;
   {
-    if (ui) ui->Attach(&controller);
+    const UiAttached attached(ui.get(), controller);
     const InterruptGuard interrupts = StopOnInterrupt(controller, "binpick clear");
     r = controller.Run();
-    if (ui) ui->Attach(nullptr);
   }
   // The KUKA twin's program ended by itself (a collision, a KRL error): that is the reason, not
   // the link it took with it.

@@ -3,6 +3,7 @@
 #include <chrono>
 #include <cstdio>
 #include <memory>
+#include <optional>
 #include <ostream>
 
 #include <nlohmann/json.hpp>
@@ -59,17 +60,18 @@ int ClearCell(CliContext& ctx, const hw::CellConfig& cfg, const std::string& rep
                   wall > 0 ? r.pellets_removed / wall * 3600 : 0.0, wall);
     return ProgressCounts(r) + tail + std::string(ToString(state));
   });
+  // After the rig: the page stops following the KUKA driver before the rig takes it down.
+  std::optional<UiFollowing> following;
   if (ui) {
-    ui->Bridge().FollowRobot(&robot);
+    following.emplace(ui.get(), robot);
     observer = ui->Bridge().Wrap(std::move(observer));
   }
   ClearReport r;
   {
     CellController controller(cfg, rig->Devices(), ClearOptions{}, observer);
-    if (ui) ui->Attach(&controller);
+    const UiAttached attached(ui.get(), controller);
     const InterruptGuard interrupts = StopOnInterrupt(controller, "binpick clear");
     r = controller.Run();
-    if (ui) ui->Attach(nullptr);
   }
   pictures.Finish(r.cleared);
   nlohmann::json json = ControllerReportJson(r);
@@ -80,10 +82,8 @@ int ClearCell(CliContext& ctx, const hw::CellConfig& cfg, const std::string& rep
                {"kuka_link", KukaLinkJson(robot)},
                {"pictures", pictures.List()}});
   const std::filesystem::path report_json = pictures.Commit(json.dump(2) + "\n");
-  if (ui) {
-    ui->Bridge().FollowRobot(nullptr);
-    ui->Finish(r, json, report_json.parent_path());
-  }
+  following.reset();
+  if (ui) ui->Finish(r, json, report_json.parent_path());
   rig.reset();  // the devices down: the robot first
   ctx.out << (r.cleared ? "cleared" : "NOT cleared") << ": " << r.pellets_removed
           << " pellets placed; " << r.picks << " picks of " << r.attempts << " attempts, "

@@ -80,6 +80,8 @@ std::unique_ptr<UiSession> UiSession::Start(const UiArgs& args, const hw::CellCo
   return s;
 }
 
+void UiSession::CloseServer() { server_.reset(); }
+
 UiSession::~UiSession() {
   bridge_.reset();  // its worker's last messages out to the hub
   server_.reset();  // then no more connections or controls
@@ -120,6 +122,7 @@ UiControlResult UiSession::Control(const std::string& name, const std::string& f
 }
 
 void UiSession::ServeReport(const nlohmann::json& report, const std::filesystem::path& folder) {
+  if (!server_) return;
   std::vector<std::string> names;
   if (report.contains("pictures") && report["pictures"].is_array())
     for (const auto& p : report["pictures"])
@@ -269,7 +272,9 @@ int Idle(CliContext& ctx, const IdleArgs& a) {
   session->ShowReport(a.report);
   bridge.Line("the cell idle: " + cfg.source.string());
   session->Serve(ctx.err, true);
-  // The dry run (which writes to the page) ends before the page does.
+  // No more controls (one under way finishes, its dry run started), then the dry run (which
+  // writes to the page's bridge) ends, then the page.
+  session->CloseServer();
   std::thread last;
   {
     std::lock_guard lock(dry->mutex);

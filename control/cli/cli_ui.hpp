@@ -55,6 +55,9 @@ class UiSession {
   void ShowReport(const std::filesystem::path& folder);
   /// With --ui-stay (or always, for `binpick ui`): serves until Ctrl-C or SIGTERM.
   void Serve(std::ostream& err, bool always = false);
+  /// No more connections or controls: the server's thread ends (a control under way finishes
+  /// first). The bridge stays until the session goes.
+  void CloseServer();
 
  private:
   UiSession() = default;
@@ -69,6 +72,41 @@ class UiSession {
   std::mutex mutex_;
   CellController* controller_ = nullptr;
   std::map<std::string, std::function<UiControlResult(const std::string&)>> extra_;
+};
+
+/// While it lives, the page's controls go to `controller` and the page shows its pause state;
+/// whatever ends the scope (an exception too), they no longer do once it is gone. No-op for a
+/// null session.
+class UiAttached {
+ public:
+  UiAttached(UiSession* session, CellController& controller) : session_(session) {
+    if (session_) session_->Attach(&controller);
+  }
+  ~UiAttached() {
+    if (session_) session_->Attach(nullptr);
+  }
+  UiAttached(const UiAttached&) = delete;
+  UiAttached& operator=(const UiAttached&) = delete;
+
+ private:
+  UiSession* session_;
+};
+
+/// While it lives, the page's arm follows `robot`; declare it after the robot's owner, so that it
+/// goes first. No-op for a null session.
+class UiFollowing {
+ public:
+  UiFollowing(UiSession* session, hw::Robot& robot) : session_(session) {
+    if (session_) session_->Bridge().FollowRobot(&robot);
+  }
+  ~UiFollowing() {
+    if (session_) session_->Bridge().FollowRobot(nullptr);
+  }
+  UiFollowing(const UiFollowing&) = delete;
+  UiFollowing& operator=(const UiFollowing&) = delete;
+
+ private:
+  UiSession* session_;
 };
 
 /// binpick ui --config FILE: the cell idle on the page (its devices, a dry run, the last report).

@@ -157,7 +157,8 @@ struct CellController::Impl {
   bool placement_pending = false;  // a pellet dropped, the mouth not yet seen clear since
   int scans_without_pick = 0;
   bool picked_since_scan = false;
-  double start_s = 0.0;
+  std::atomic<double> start_s{0.0};  // read by the requests' log lines from other threads
+  bool stopped_on_request = false;   // the run ended because a stop was asked for, not by a fault
 
   Impl(const hw::CellConfig& c, CellDevices d, ClearOptions o, ClearObserver obs)
       : cfg(c),
@@ -666,13 +667,15 @@ struct CellController::Impl {
       TakePendingLines();
       if (stop_requested) {
         report.stop_reason = "stopped on request";
+        stopped_on_request = true;
         state = CellState::kStopped;
         break;
       }
       const CellEvent e = Perform(state);
       const CellState next = Next(state, e);
       if (const auto* f = std::get_if<event::Fault>(&e)) {
-        report.stop_reason = stop_requested ? "stopped on request (" + f->why + ")" : f->why;
+        stopped_on_request = stop_requested;
+        report.stop_reason = stopped_on_request ? "stopped on request (" + f->why + ")" : f->why;
         TakePendingLines();
         Log("stopped in " + std::string(ToString(state)) + ": " + f->why);
         report.held_pellet_at_stop = PutBackHeldPellet();
@@ -690,10 +693,13 @@ struct CellController::Impl {
     }
     TakePendingLines();
     {
+      // Who stopped it: only when the run ended for the request (a stop asked for while a fault
+      // was being dealt with is in the log, not the reason).
       std::lock_guard lock(requests_mutex);
-      report.stop_requested_by = stop_from;
-      if (!stop_from.empty() && state == CellState::kStopped)
+      if (stopped_on_request && !stop_from.empty() && state == CellState::kStopped) {
+        report.stop_requested_by = stop_from;
         report.stop_reason += " from " + stop_from;
+      }
     }
     report.cleared = state == CellState::kCleared;
     report.total_s = Now() - start_s;

@@ -234,7 +234,7 @@ struct UiBridge::Impl {
         {"gripper", {{"rod_diameter_mm", cfg.gripper.rod_diameter_m * 1e3}}},
         {"workspace",
          {{"min_mm", Mm(cfg.safety.workspace_min)}, {"max_mm", Mm(cfg.safety.workspace_max)}}}};
-    hub.Publish("cell", cell.dump());
+    hub.Publish("cell", DumpJson(cell));
   }
 
   nlohmann::json RobotJson(const hw::Joints& q, bool vacuum, double stamp_s) const {
@@ -311,14 +311,14 @@ struct UiBridge::Impl {
       std::optional<std::string> state_text;
       if ((state_dirty || paused != last_paused) &&
           (clock::now() - last_state > std::chrono::milliseconds(100) || stop || finished)) {
-        state_text = StateJson().dump();
+        state_text = DumpJson(StateJson());
         state_dirty = false;
         last_paused = paused;
         last_state = clock::now();
       }
       std::optional<std::string> log_text;
       if (log_dirty) {
-        log_text = nlohmann::json{{"lines", log}}.dump();
+        log_text = DumpJson(nlohmann::json{{"lines", log}});
         log_dirty = false;
       }
       const int scan_index = scans;
@@ -334,9 +334,12 @@ struct UiBridge::Impl {
         if (latest) {
           const hw::RobotState& s = *latest;
           const bool moved = !((s.joints - last_q).cwiseAbs().maxCoeff() < 1e-7);
-          if ((moved || s.vacuum != last_vacuum) &&
-              clock::now() - last_robot > std::chrono::milliseconds(40)) {
-            hub.Publish("robot", RobotJson(s.joints, s.vacuum, hw::ToSeconds(s.stamp)).dump());
+          // On every move (at most every 40 ms), and once a second when it stands: a page can
+          // tell an arm that holds still from a stream that stopped.
+          const auto since = clock::now() - last_robot;
+          if (((moved || s.vacuum != last_vacuum) && since > std::chrono::milliseconds(40)) ||
+              since > std::chrono::seconds(1)) {
+            hub.Publish("robot", DumpJson(RobotJson(s.joints, s.vacuum, hw::ToSeconds(s.stamp))));
             last_q = s.joints;
             last_vacuum = s.vacuum;
             last_robot = clock::now();
@@ -351,7 +354,7 @@ struct UiBridge::Impl {
                                              {"points", points_before},
                                              {"points_shown", shown.size()},
                                              {"cell_mm", cell_m * 1e3}}
-                                  .dump());
+                                  .dump(-1, ' ', false, nlohmann::json::error_handler_t::replace));
         }
         if (dets) {
           nlohmann::json items = nlohmann::json::array();
@@ -367,7 +370,8 @@ struct UiBridge::Impl {
                  {"top_mm", d.top_m * 1e3},
                  {"confidence", d.confidence}});
           }
-          hub.Publish("detections", nlohmann::json{{"scan", scan_index}, {"items", items}}.dump());
+          hub.Publish("detections",
+                      DumpJson(nlohmann::json{{"scan", scan_index}, {"items", items}}));
         }
         if (g) {
           const hw::Pose& X = g->X_BaseTcp_grasp;
@@ -379,7 +383,7 @@ struct UiBridge::Impl {
                                               {"approach_from_mm", Mm(above)},
                                               {"approach_mm", g->approach_m * 1e3},
                                               {"tilt_deg", g->tilt_deg}}
-                                   .dump());
+                                   .dump(-1, ' ', false, nlohmann::json::error_handler_t::replace));
         }
         if (boat) {
           const hw::Image small = ScaleDown(*boat, options.image_scale_down);
@@ -391,7 +395,7 @@ struct UiBridge::Impl {
                   {"height_px", small.height},
                   {"scale", 1.0 / options.image_scale_down},
                   {"frame_id", boat->frame_id}}
-                  .dump());
+                  .dump(-1, ' ', false, nlohmann::json::error_handler_t::replace));
         }
         if (tube) {
           const hw::Image small = ScaleDown(tube->image, options.image_scale_down);
@@ -411,12 +415,12 @@ struct UiBridge::Impl {
                     {"radius_px", tube->mouth.radius_px * k},
                     {"centre_mm", Mm(tube->mouth.centre_Base)},
                     {"offset_mm", tube->mouth.offset_m * 1e3}}}}
-                  .dump());
+                  .dump(-1, ' ', false, nlohmann::json::error_handler_t::replace));
         }
         if (log_text) hub.Publish("log", std::move(*log_text));
         if (state_text) hub.Publish("state", std::move(*state_text));
-        if (idle_now) hub.Publish("idle", idle_now->dump());
-        if (rep) hub.Publish("report", rep->dump());
+        if (idle_now) hub.Publish("idle", DumpJson(*idle_now));
+        if (rep) hub.Publish("report", DumpJson(*rep));
       } catch (const std::exception& e) {
         spdlog::warn("ui: a record for the page failed: {}", e.what());
       }
@@ -465,7 +469,7 @@ UiBridge::UiBridge(UiHub& hub, const hw::CellConfig& cfg, Options options)
     : impl_(std::make_unique<Impl>(hub, cfg, std::move(options))) {
   impl_->PublishCell();
   const nlohmann::json home = impl_->RobotJson(cfg.robot.home, false, 0.0);
-  hub.Publish("robot", home.dump());
+  hub.Publish("robot", DumpJson(home));
   impl_->worker = std::thread([this] { impl_->Work(); });
 }
 
@@ -482,7 +486,11 @@ void UiBridge::FollowRobot(hw::Robot* robot) {
   std::lock_guard lock(impl_->robot_mutex);
   impl_->robot = robot;
 }
-void UiBridge::Controller(const CellController* controller) { impl_->controller = controller; }
+void UiBridge::Controller(const CellController* controller) {
+  // Under the worker's lock: once this returns, no call on the old controller is under way.
+  std::lock_guard lock(impl_->mutex);
+  impl_->controller = controller;
+}
 
 ClearObserver UiBridge::Wrap(ClearObserver inner, std::function<int()> pellets_left) {
   Impl* impl = impl_.get();

@@ -56,9 +56,12 @@ class UiBridge {
   UiBridge(const UiBridge&) = delete;
   UiBridge& operator=(const UiBridge&) = delete;
 
-  /// The robot whose pose stream the page's arm follows (LatestState(), thread-safe), or none.
+  /// The robot whose pose stream the page's arm follows (LatestState(), thread-safe), or none:
+  /// published on every move and once a second while it stands. Once FollowRobot(nullptr)
+  /// returns the old one is no longer used.
   void FollowRobot(hw::Robot* robot);
-  /// The controller, for its pause state (read by the worker: thread-safe calls only).
+  /// The controller, for its pause state (read by the worker: thread-safe calls only). Once
+  /// Controller(nullptr) returns the old one is no longer used.
   void Controller(const CellController* controller);
   /// `inner` with the page's records added; each of inner's callbacks is called first.
   /// `pellets_left`, when given, counts what is left (the twin knows; the cell estimates from the

@@ -6,11 +6,16 @@
 #include <utility>
 
 #include <arpa/inet.h>
+#include <nlohmann/json.hpp>
 
 #include <binpick/hw/errors.hpp>
 #include <binpick/hw/numbers.hpp>
 
 namespace binpick::control::internal {
+
+std::string DumpJson(const nlohmann::json& j) {
+  return j.dump(-1, ' ', false, nlohmann::json::error_handler_t::replace);
+}
 
 UiFrame MakeUiFrame(const std::string& topic, std::string payload, bool binary) {
   UiFrame f;
@@ -89,8 +94,14 @@ bool UiHub::Take(ClientId client, UiFrame* frame) {
   if (it == clients_.end() || it->second.queue.empty()) return false;
   *frame = std::move(it->second.queue.front());
   it->second.queue.erase(it->second.queue.begin());
+  it->second.sending = true;
   ++stats_.delivered;
   return true;
+}
+
+void UiHub::Sent(ClientId client) {
+  std::lock_guard lock(mutex_);
+  if (const auto it = clients_.find(client); it != clients_.end()) it->second.sending = false;
 }
 
 std::string UiHub::SnapshotJson() const {
@@ -116,7 +127,7 @@ std::string UiHub::Latest(const std::string& topic) const {
 bool UiHub::Drained() const {
   std::lock_guard lock(mutex_);
   for (const auto& [id, c] : clients_)
-    if (!c.queue.empty()) return false;
+    if (!c.queue.empty() || c.sending) return false;
   return true;
 }
 
@@ -230,6 +241,8 @@ std::string SafeTargetPath(std::string_view target) {
   std::string_view path = target.substr(0, target.find_first_of("?#"));
   if (path.empty() || path.front() != '/') return "";
   if (path.find("..") != std::string_view::npos) return "";
+  // An empty segment ("//etc/passwd") would make the rest an absolute path of its own.
+  if (path.find("//") != std::string_view::npos) return "";
   for (const char ch : path)
     if (ch == '\\' || ch == '\0' || ch == '%' || static_cast<unsigned char>(ch) < 0x20) return "";
   return std::string(path);

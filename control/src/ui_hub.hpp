@@ -21,6 +21,8 @@
 #include <string_view>
 #include <vector>
 
+#include <nlohmann/json_fwd.hpp>
+
 namespace binpick::control::internal {
 
 struct UiFrame {
@@ -31,6 +33,9 @@ struct UiFrame {
   std::shared_ptr<const std::string> payload;
   bool binary = false;
 };
+/// JSON as the page gets it: text that is not UTF-8 (a path, a device's answer) replaced, not
+/// thrown over.
+std::string DumpJson(const nlohmann::json& j);
 /// A topic's frame of `payload` (JSON text or binary).
 UiFrame MakeUiFrame(const std::string& topic, std::string payload, bool binary);
 
@@ -49,15 +54,16 @@ class UiHub {
   /// it must not block.
   ClientId Join(std::function<void()> wake);
   void Leave(ClientId client);
-  /// The client's oldest pending message, if any.
+  /// The client's oldest pending message, if any; the client is then sending it until Sent().
   bool Take(ClientId client, UiFrame* frame);
+  void Sent(ClientId client);
 
   /// The latest JSON message of every topic, as one JSON object text {"topic": message, ...}.
   std::string SnapshotJson() const;
   /// The latest message of a topic ("" when there is none).
   std::string Latest(const std::string& topic) const;
 
-  /// Every connected client has taken every message.
+  /// Every connected client has taken every message and sent the last it took.
   bool Drained() const;
 
   struct Stats {
@@ -72,6 +78,7 @@ class UiHub {
   struct Client {
     std::vector<UiFrame> queue;  // at most one frame a topic, oldest first
     std::function<void()> wake;
+    bool sending = false;  // a frame taken, its write not done
   };
   void Enqueue(Client& c, const UiFrame& f);
 

@@ -14,6 +14,7 @@
 #include <boost/asio/dispatch.hpp>
 #include <boost/asio/ip/tcp.hpp>
 #include <boost/asio/post.hpp>
+#include <boost/asio/steady_timer.hpp>
 #include <boost/asio/strand.hpp>
 #include <boost/beast/core.hpp>
 #include <boost/beast/http.hpp>
@@ -37,7 +38,8 @@ namespace {
 constexpr std::size_t kMaxRequestBody = 4096;       // controls only; no uploads
 constexpr std::size_t kMaxWebSocketMessage = 4096;  // {"control": "stop"}
 constexpr std::size_t kMaxStaticFile = 64u << 20;   // the bundle is well below
-constexpr auto kIdleTimeout = std::chrono::seconds(60);
+constexpr auto kIdleTimeout = std::chrono::seconds(30);
+constexpr std::size_t kMaxConnections = 64;  // pages and their requests; more are closed at once
 
 std::string ContentType(const std::filesystem::path& p) {
   const std::string ext = p.extension().string();
@@ -158,7 +160,7 @@ Response MakeResponse(const Request& req, http::status status, std::string body,
 }
 
 Response JsonError(const Request& req, http::status status, const std::string& why) {
-  return MakeResponse(req, status, nlohmann::json{{"error", why}}.dump() + "\n",
+  return MakeResponse(req, status, DumpJson(nlohmann::json{{"error", why}}) + "\n",
                       "application/json");
 }
 
@@ -235,6 +237,7 @@ class WsSession : public Connection, public std::enable_shared_from_this<WsSessi
   void OnWrite(beast::error_code ec, std::size_t) {
     writing_ = false;
     frame_ = {};
+    server_->hub.Sent(id_);
     if (ec) return Close();
     Pump();
   }
@@ -262,7 +265,7 @@ class WsSession : public Connection, public std::enable_shared_from_this<WsSessi
     } catch (const std::exception& e) {
       answer["message"] = std::string("not a control: ") + e.what();
     }
-    server_->hub.SendTo(id_, "ack", answer.dump());
+    server_->hub.SendTo(id_, "ack", DumpJson(answer));
     Read();
   }
 
@@ -439,7 +442,7 @@ Response UiServer::Impl::Handle(const Request& req, const std::string& from) {
         options.control ? options.control(name, from) : UiControlResult{false, "no controls"};
     return MakeResponse(
         req, r.ok ? http::status::ok : http::status::conflict,
-        nlohmann::json{{"control", name}, {"ok", r.ok}, {"message", r.message}}.dump() + "\n",
+        DumpJson(nlohmann::json{{"control", name}, {"ok", r.ok}, {"message", r.message}}) + "\n",
         "application/json");
   }
   if (req.method() != http::verb::get)
@@ -457,8 +460,13 @@ Response UiServer::Impl::Handle(const Request& req, const std::string& from) {
   if (path.rfind("/api/", 0) == 0)
     return JsonError(req, http::status::not_found, "no such resource: " + path);
 
-  const std::filesystem::path file =
-      options.static_root / (path == "/" ? std::string("index.html") : path.substr(1));
+  const std::filesystem::path relative =
+      std::filesystem::path(path == "/" ? std::string("index.html") : path.substr(1))
+          .lexically_normal();
+  if (relative.is_absolute() || relative.has_root_name() || relative.empty() ||
+      *relative.begin() == "..")
+    return JsonError(req, http::status::bad_request, "not a path served here");
+  const std::filesystem::path file = options.static_root / relative;
   bool ok = false;
   std::string bytes = ReadServedFile(file, &ok);
   if (!ok) {

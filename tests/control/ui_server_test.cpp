@@ -112,6 +112,13 @@ TEST(UiServer, ServesThePageAndTheSnapshotAndNothingOutsideItsFolder) {
   EXPECT_EQ(Request("127.0.0.1", port, http::verb::get, "/../binpick_ui_secret.txt").status, 400);
   EXPECT_EQ(Request("127.0.0.1", port, http::verb::get, "/%2e%2e/binpick_ui_secret.txt").status,
             400);
+  // An empty segment would make the rest an absolute path of its own.
+  const std::string secret = (StaticDir().parent_path() / "binpick_ui_secret.txt").string();
+  EXPECT_EQ(Request("127.0.0.1", port, http::verb::get, "/" + secret).status, 400);
+  EXPECT_EQ(Request("127.0.0.1", port, http::verb::get, "/./" + secret).status, 400);
+  // Bytes that are not UTF-8 in the path: answered (the error's JSON replaces them).
+  const int odd = Request("127.0.0.1", port, http::verb::get, "/x\xff").status;
+  EXPECT_TRUE(odd == 404 || odd == 400) << odd;
   EXPECT_EQ(Request("127.0.0.1", port, http::verb::get, "/nothing.js").status, 404);
   EXPECT_EQ(Request("127.0.0.1", port, http::verb::get, "/api/output/report.json").status, 404);
   EXPECT_EQ(Request("127.0.0.1", port, http::verb::delete_, "/").status, 405);

@@ -19,7 +19,10 @@ namespace {
 std::vector<UiFrame> TakeAll(UiHub& hub, UiHub::ClientId id) {
   std::vector<UiFrame> frames;
   UiFrame f;
-  while (hub.Take(id, &f)) frames.push_back(f);
+  while (hub.Take(id, &f)) {
+    frames.push_back(f);
+    hub.Sent(id);  // as the server does once the write is done
+  }
   return frames;
 }
 
@@ -54,8 +57,7 @@ TEST(UiHub, AClientThatDoesNotTakeItsMessagesHoldsOneATopicAndTheNewest) {
     hub.Publish("robot", "{\"i\":" + std::to_string(i) + "}");
     if (i % 100 == 0) hub.Publish("state", "{\"i\":" + std::to_string(i) + "}");
     UiFrame f;
-    while (hub.Take(fast, &f)) {
-    }
+    while (hub.Take(fast, &f)) hub.Sent(fast);
   }
   EXPECT_FALSE(hub.Drained());
   const std::vector<UiFrame> frames = TakeAll(hub, slow);
@@ -68,6 +70,27 @@ TEST(UiHub, AClientThatDoesNotTakeItsMessagesHoldsOneATopicAndTheNewest) {
   EXPECT_EQ(s.clients, 2u);
   // Every message reached the fast client or was superseded for the slow one.
   EXPECT_EQ(s.delivered + s.superseded, 2 * s.published);
+}
+
+TEST(UiHub, DrainedOnlyOnceTheLastMessageTakenWasSent) {
+  UiHub hub;
+  const UiHub::ClientId id = hub.Join({});
+  EXPECT_TRUE(hub.Drained());
+  hub.Publish("report", "{}");
+  EXPECT_FALSE(hub.Drained());
+  UiFrame f;
+  ASSERT_TRUE(hub.Take(id, &f));
+  EXPECT_FALSE(hub.Drained());  // taken, still being written
+  hub.Sent(id);
+  EXPECT_TRUE(hub.Drained());
+}
+
+TEST(UiHub, TextThatIsNotUtf8IsReplacedNotThrownOver) {
+  const std::string json = DumpJson(nlohmann::json{{"error", std::string("no such file: /x\xff")}});
+  EXPECT_NE(json.find("/x"), std::string::npos);
+  nlohmann::json back;
+  EXPECT_NO_THROW(back = nlohmann::json::parse(json));
+  EXPECT_TRUE(back.contains("error"));
 }
 
 TEST(UiHub, AnAnswerGoesToItsClientOnlyAndIsNotKept) {

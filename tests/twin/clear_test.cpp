@@ -382,7 +382,10 @@ TEST(ClearControls, APauseHoldsTheArmStillBetweenPelletsUntilResumedAndTheBoatIs
   self = &controller;
   std::atomic<bool> held_still{false};
   std::thread page([&] {
-    while (!controller.Waiting()) std::this_thread::sleep_for(5ms);
+    const auto give_up = std::chrono::steady_clock::now() + 120s;
+    while (!controller.Waiting() && std::chrono::steady_clock::now() < give_up)
+      std::this_thread::sleep_for(5ms);
+    EXPECT_TRUE(controller.Waiting()) << "the pause never took effect";
     const hw::RobotState a = cell->Robot().LatestState();
     std::this_thread::sleep_for(400ms);
     const hw::RobotState b = cell->Robot().LatestState();
@@ -407,30 +410,41 @@ TEST(ClearControls, APauseHoldsTheArmStillBetweenPelletsUntilResumedAndTheBoatIs
   EXPECT_EQ(Where(*cell).collector, 4);
 }
 
-TEST(ClearControls, AStopFromThePageHoldsTheArmAndTheReportSaysWhoAskedForIt) {
+TEST(ClearControls, AStopFromAnotherThreadCutsThePickUnderWayShortAndTheReportSaysWho) {
   auto cell = MakeCell(5, 6, 1);
   ClearObserver observer;
-  CellController* self = nullptr;
-  std::atomic<bool> asked{false};
+  std::atomic<bool> second_pick{false};
   observer.progress = [&](const ClearReport& r, CellState s) {
-    // In the middle of the second cycle: the pick under way is cut short.
-    if (r.pellets_removed == 1 && s == CellState::kPick && !asked.exchange(true))
-      self->RequestStop("the web page at 127.0.0.1:4711");
+    if (r.pellets_removed == 1 && s == CellState::kPick) second_pick = true;
   };
   CellController controller(Config(), {cell->Robot(), cell->Camera(), cell->Scanner()}, {},
                             observer);
-  self = &controller;
+  // The page's thread: once the arm is 40 cycles into the second pick, the stop.
+  std::atomic<int> cycles{0};
+  const int handle = cell->Arm().AddCycleObserver([&](const hw::RobotState&) {
+    if (second_pick) ++cycles;
+  });
+  std::thread page([&] {
+    const auto give_up = std::chrono::steady_clock::now() + 120s;
+    while (cycles < 40 && std::chrono::steady_clock::now() < give_up)
+      std::this_thread::sleep_for(1ms);
+    controller.RequestStop("the web page at 127.0.0.1:4711");
+  });
   const ClearReport r = controller.Run();
+  page.join();
+  cell->Arm().RemoveCycleObserver(handle);
   EXPECT_FALSE(r.cleared);
   EXPECT_EQ(r.stop_requested_by, "the web page at 127.0.0.1:4711");
-  EXPECT_NE(r.stop_reason.find("stopped on request"), std::string::npos) << r.stop_reason;
-  EXPECT_NE(r.stop_reason.find("from the web page at 127.0.0.1:4711"), std::string::npos)
+  // The pick under way was cut short: its command ended stopped, the arm holding still.
+  EXPECT_EQ(r.stop_reason.rfind("stopped on request (pick: robot stopped", 0), 0u) << r.stop_reason;
+  EXPECT_NE(r.stop_reason.find(") from the web page at 127.0.0.1:4711"), std::string::npos)
       << r.stop_reason;
   bool logged = false;
   for (const std::string& line : r.log)
     logged |= line.find("stop requested from the web page at 127.0.0.1:4711") != std::string::npos;
   EXPECT_TRUE(logged);
   EXPECT_EQ(r.pellets_removed, 1);
+  EXPECT_EQ(r.picks, 1);
   // Holding still: no command runs, the state no longer changes.
   const hw::RobotState a = cell->Robot().LatestState();
   std::this_thread::sleep_for(200ms);

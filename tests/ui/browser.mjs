@@ -189,9 +189,11 @@ async function control() {
     await waitBody(page, 'paused', 'v === "true"', 120000);
     const placedAtPause = await counter(page, 'placed');
     const a = await joints(page);
-    await page.waitForTimeout(1500);
+    await page.waitForTimeout(2500);
     const b = await joints(page);
-    check(same(a.q, b.q), 'paused, the arm holds still', `${JSON.stringify(a.q)} then ${JSON.stringify(b.q)}`);
+    // The pose stream goes on (once a second when the arm stands) and shows it still.
+    check(b.n > a.n && same(a.q, b.q), 'paused, the arm holds still',
+      `${b.n - a.n} poses, ${JSON.stringify(a.q)} then ${JSON.stringify(b.q)}`);
     check(await counter(page, 'placed') === placedAtPause, 'paused, nothing is placed');
     check(/Paused/.test(await page.$eval('#banner', (e) => e.textContent)), 'the page says paused');
     await page.screenshot({ path: join(out, 'control-paused.png') });
@@ -199,16 +201,18 @@ async function control() {
     await waitBody(page, 'paused', 'v === "false"', 30000);
     await page.waitForFunction((n) => Number(document.querySelector('#counters [data-key="placed"]').textContent) > n,
       Number(placedAtPause), { timeout: 120000, polling: 200 });
-    check(true, 'resumed, the next pellet is placed');
+    const placedAfter = await counter(page, 'placed');
+    check(Number(placedAfter) > Number(placedAtPause), 'resumed, the next pellet is placed', `${placedAtPause} then ${placedAfter}`);
     await page.click('#btn-stop');
     await waitBody(page, 'finished', 'v === "true"', 120000);
     await page.waitForTimeout(1000);  // the last poses out
     const c = await joints(page);
-    await page.waitForTimeout(2000);
+    await page.waitForTimeout(2500);
     const d = await joints(page);
     // (It may stop where it paused: both are the camera home pose between two pellets.)
     check(c.n > b.n, 'the arm moved between the resume and the stop', `${b.n} then ${c.n} pose updates`);
-    check(c.q && same(c.q, d.q), 'stopped, the arm holds still', `${JSON.stringify(c.q)} then ${JSON.stringify(d.q)}`);
+    check(d.n > c.n && c.q && same(c.q, d.q), 'stopped, the arm holds still',
+      `${d.n - c.n} poses, ${JSON.stringify(c.q)} then ${JSON.stringify(d.q)}`);
     const banner = await page.$eval('#banner', (e) => e.textContent);
     check(/Stopped: stopped on request/.test(banner), 'the page says why it stopped', banner);
     await page.screenshot({ path: join(out, 'control-stopped.png') });
