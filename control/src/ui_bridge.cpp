@@ -64,6 +64,15 @@ hw::Image ScaleDown(const hw::Image& in, int f) {
   return out;
 }
 
+// An image for the page: scaled down by `f`, as a PNG in base64, with its size.
+nlohmann::json ImageJson(const hw::Image& image, int f) {
+  const hw::Image small = ScaleDown(image, f);
+  return {{"png_base64", Base64(hw::EncodePng(small.pixels, small.width, small.height, 1))},
+          {"width_px", small.width},
+          {"height_px", small.height},
+          {"scale", 1.0 / f}};
+}
+
 }  // namespace
 
 std::vector<Eigen::Vector3f> DecimateCloud(const std::vector<Eigen::Vector3f>& points_m,
@@ -386,36 +395,23 @@ struct UiBridge::Impl {
                                    .dump(-1, ' ', false, nlohmann::json::error_handler_t::replace));
         }
         if (boat) {
-          const hw::Image small = ScaleDown(*boat, options.image_scale_down);
-          hub.Publish(
-              "camera",
-              nlohmann::json{
-                  {"png_base64", Base64(hw::EncodePng(small.pixels, small.width, small.height, 1))},
-                  {"width_px", small.width},
-                  {"height_px", small.height},
-                  {"scale", 1.0 / options.image_scale_down},
-                  {"frame_id", boat->frame_id}}
-                  .dump(-1, ' ', false, nlohmann::json::error_handler_t::replace));
+          nlohmann::json j = ImageJson(*boat, options.image_scale_down);
+          j["frame_id"] = boat->frame_id;
+          hub.Publish("camera", DumpJson(j));
         }
         if (tube) {
-          const hw::Image small = ScaleDown(tube->image, options.image_scale_down);
           const double k = 1.0 / options.image_scale_down;
-          hub.Publish(
-              "tube",
-              nlohmann::json{
-                  {"png_base64", Base64(hw::EncodePng(small.pixels, small.width, small.height, 1))},
-                  {"width_px", small.width},
-                  {"height_px", small.height},
-                  {"first_view", tube->first},
-                  {"clear", tube->clear},
-                  {"mouth",
-                   {{"found", tube->mouth.found},
-                    {"why_not", tube->mouth.why_not},
-                    {"centre_px", {tube->mouth.centre_px.x() * k, tube->mouth.centre_px.y() * k}},
-                    {"radius_px", tube->mouth.radius_px * k},
-                    {"centre_mm", Mm(tube->mouth.centre_Base)},
-                    {"offset_mm", tube->mouth.offset_m * 1e3}}}}
-                  .dump(-1, ' ', false, nlohmann::json::error_handler_t::replace));
+          nlohmann::json j = ImageJson(tube->image, options.image_scale_down);
+          j.update({{"first_view", tube->first},
+                    {"clear", tube->clear},
+                    {"mouth",
+                     {{"found", tube->mouth.found},
+                      {"why_not", tube->mouth.why_not},
+                      {"centre_px", {tube->mouth.centre_px.x() * k, tube->mouth.centre_px.y() * k}},
+                      {"radius_px", tube->mouth.radius_px * k},
+                      {"centre_mm", Mm(tube->mouth.centre_Base)},
+                      {"offset_mm", tube->mouth.offset_m * 1e3}}}});
+          hub.Publish("tube", DumpJson(j));
         }
         if (log_text) hub.Publish("log", std::move(*log_text));
         if (state_text) hub.Publish("state", std::move(*state_text));
