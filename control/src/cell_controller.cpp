@@ -183,10 +183,11 @@ struct CellController::Impl {
     pending_lines.clear();
   }
 
-  // Between two pellets: holds still while a pause is asked for (until resumed or stopped).
-  void HoldWhilePaused() {
+  // Between two pellets: holds still while a pause is asked for (until resumed or stopped);
+  // true when it did.
+  bool HoldWhilePaused() {
     std::unique_lock lock(requests_mutex);
-    if (!pause_requested || stop_requested) return;
+    if (!pause_requested || stop_requested) return false;
     ++report.pauses;
     const double t0 = Now();
     {
@@ -207,6 +208,7 @@ struct CellController::Impl {
     waiting = false;
     lock.unlock();
     report.paused_s += Now() - t0;
+    return true;
   }
 
   void Log(const std::string& line) {
@@ -662,8 +664,15 @@ struct CellController::Impl {
     report.fusion = cfg.perception.fusion;
     CellState state = CellState::kHome;
     while (state != CellState::kCleared && state != CellState::kStopped) {
-      // A pause takes effect between pellets: the last one placed and the boat imaged.
-      if (state == CellState::kSelect || state == CellState::kScan) HoldWhilePaused();
+      // A pause takes effect between pellets: the last one placed and the boat imaged. A person
+      // may have reached into the cell meanwhile: the boat is imaged again (the monitoring step,
+      // against the image from before the pause) before the queue is trusted; before a scan
+      // nothing is to be checked.
+      if ((state == CellState::kSelect || state == CellState::kScan) && HoldWhilePaused() &&
+          !stop_requested && state == CellState::kSelect) {
+        Log("resumed: the boat imaged again for what changed during the pause");
+        state = CellState::kMonitor;
+      }
       TakePendingLines();
       if (stop_requested) {
         report.stop_reason = "stopped on request";

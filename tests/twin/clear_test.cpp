@@ -389,6 +389,18 @@ TEST(ClearControls, APauseHoldsTheArmStillBetweenPelletsUntilResumedAndTheBoatIs
     const hw::RobotState a = cell->Robot().LatestState();
     std::this_thread::sleep_for(400ms);
     const hw::RobotState b = cell->Robot().LatestState();
+    // Meanwhile a person moves a pellet in the boat by hand: 30 mm along the boat, lying.
+    {
+      std::lock_guard lock(cell->world.Mutex());
+      for (const twin::PelletTruth& t : cell->world.Truth()) {
+        if (t.location != twin::PelletLocation::kBoat) continue;
+        hw::Pose X = t.X_BasePellet;
+        X.translation().x() +=
+            X.translation().x() > Config().boat.X_BaseBoat.translation().x() ? -0.03 : 0.03;
+        cell->world.PlacePellet(t.id, X);
+        break;
+      }
+    }
     held_still = (a.joints - b.joints).cwiseAbs().maxCoeff() == 0.0 && a.stamp == b.stamp;
     EXPECT_TRUE(controller.PauseRequested());
     controller.Resume("the test's page");
@@ -407,6 +419,11 @@ TEST(ClearControls, APauseHoldsTheArmStillBetweenPelletsUntilResumedAndTheBoatIs
   EXPECT_TRUE(has("pause requested from the test's page: after the current pick"));
   EXPECT_TRUE(has("paused: the arm holds still at"));
   EXPECT_TRUE(has("resumed from the test's page"));
+  // The boat imaged again after the pause: the pellet moved by hand is seen gone from where it
+  // was detected, and is not picked there.
+  EXPECT_TRUE(has("resumed: the boat imaged again for what changed during the pause"));
+  EXPECT_TRUE(has("the image changed beyond the pick")) << "the move during the pause went unseen";
+  EXPECT_GE(r.hypotheses_dropped, 1);
   EXPECT_EQ(Where(*cell).collector, 4);
 }
 
