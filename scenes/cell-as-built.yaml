@@ -1,6 +1,7 @@
-# The twin cell AS BUILT: scenes/cell.yaml with the camera and the scanner mounted off their
-# nominal poses, a lens of its own and the scanner's clock 3.7 ms ahead of the robot's, as a real
-# cell differs from its drawings. `binpick calibrate ... --twin-truth scenes/cell-as-built.yaml`
+# The twin cell AS BUILT: scenes/cell.yaml with an arm whose kinematics differ from the
+# datasheet's (robot.as_built), the camera and the scanner mounted off their nominal poses, a lens
+# of its own and the scanner's clock 3.7 ms ahead of the robot's, as a real cell differs from its
+# drawings. `binpick calibrate ... --twin-truth scenes/cell-as-built.yaml`
 # makes the twin from this file and calibrates with scenes/cell.yaml's nominal values as the start;
 # its errors are measured against the values here. Nothing else differs from scenes/cell.yaml.
 #
@@ -20,6 +21,20 @@ robot:
   # TCP pose from which the flange camera images the whole boat.
   camera_home: {xyz_mm: [750, 70, 440], abc_deg: [180, 0, 180]}
   pose_history_s: 30             # how long published poses are kept for scan tagging
+  # The arm as built (the twin's truth: a controller's configuration has none): its real base off
+  # the drawn one, each joint's origin off the datasheet's by a few tenths of a mm and its zero off
+  # by a few hundredths of a degree, as on an uncalibrated KR 5 arc (about 1 mm of absolute error
+  # at the TCP). The controller's kinematics, and every pose it reports, are the nominal ones.
+  as_built:
+    base: {xyz_mm: [0.6, -0.4, 0.3], abc_deg: [0.03, -0.02, 0.015]}
+    joint_offsets_deg: [0.03, -0.04, 0.05, -0.03, 0.04, -0.05]
+    joint_origin_errors_mm:
+      A1: [0.2, -0.1, 0.3]
+      A2: [-0.3, 0.2, 0.1]
+      A3: [0.4, -0.2, -0.1]
+      A4: [-0.2, 0.3, 0.2]
+      A5: [0.1, -0.2, 0.1]
+      A6: [0.2, 0.1, -0.2]
   speeds:
     ptp_percent: 50              # of each axis's maximum speed ($VEL_AXIS)
     acceleration_percent: 50     # $ACC_AXIS

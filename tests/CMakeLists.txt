@@ -199,3 +199,8 @@ elseif(DEFINED ENV{CI})
 else()
   message(WARNING "binpick: the browser tests are left out (no node, npm ci not run, or no chromium)")
 endif()
+
+# The calibrated as-built twin that CI clears with is the one its inputs make now.
+add_test(NAME scenes.calibrated_as_built_is_current
+         COMMAND bash ${PROJECT_SOURCE_DIR}/ci/calibrate-twin --check)
+set_tests_properties(scenes.calibrated_as_built_is_current PROPERTIES LABELS cli)

@@ -136,9 +136,9 @@ int RunJob(CliContext& ctx, const std::string& manifest, int index) {
   } else {
     args.insert(args.end(),
                 {"--scenes", std::to_string(job.scenes), "--out", (job.folder / "eval").string()});
-    if (!job.twin_truth.empty())
-      args.insert(args.end(), {"--twin-truth", JobConfig(job, job.twin_truth, "twin_truth.yaml")});
   }
+  if (!job.twin_truth.empty())
+    args.insert(args.end(), {"--twin-truth", JobConfig(job, job.twin_truth, "twin_truth.yaml")});
   ctx.err << "campaign job " << index << " (" << job.Id() << "): binpick";
   for (const std::string& a : args) ctx.err << " " << a;
   ctx.err << "\n" << std::flush;
@@ -177,7 +177,7 @@ int RunJob(CliContext& ctx, const std::string& manifest, int index) {
 }
 
 int Merge(CliContext& ctx, const std::string& manifest, const std::string& out_dir,
-          bool missing_only) {
+          bool missing_only, bool require_cleared) {
   const std::vector<CampaignJob> jobs = ReadManifest(manifest);
   std::vector<nlohmann::json> results;
   results.reserve(jobs.size());
@@ -195,21 +195,40 @@ int Merge(CliContext& ctx, const std::string& manifest, const std::string& out_d
   }
   const std::string dir =
       out_dir.empty() ? std::filesystem::path(manifest).parent_path().string() : out_dir;
-  hw::OutputSet outputs(dir.empty() ? "." : dir, {"campaign.md", "campaign.json", "campaign.png"});
+  hw::OutputSet outputs(dir.empty() ? "." : dir,
+                        {"campaign.md", "campaign.json", "campaign.png", "campaign-boats.png"});
   hw::WriteFileWhole(
       outputs.Stage("campaign.md"),
       t.markdown +
           "\ncampaign.png: per variant (numbered as in the variants table), green "
           "the boats cleared (%), blue the grasp success (%), each with its 95 % "
           "interval, orange the mean cycle (s a pellet, scaled to the longest, at least 1 s); "
-          "purple the recall and blue the precision for eval-perception.\n");
+          "purple the recall and blue the precision for eval-perception.\n"
+          "campaign-boats.png: per boat (the clearings in the jobs' order, seeds under them), "
+          "above its mean cycle (s a pellet, orange), below its pick attempts per pellet (blue); "
+          "a red mark under a boat that was not cleared.\n");
   hw::WriteFileWhole(outputs.Stage("campaign.json"), t.json.dump(2) + "\n");
   WriteCampaignChart(t, outputs.Stage("campaign.png"));
+  WriteBoatsChart(t, outputs.Stage("campaign-boats.png"));
   const std::vector<std::filesystem::path> written = outputs.Commit();
   ctx.out << t.markdown.substr(0, t.markdown.find("## Variants")) << "wrote";
   for (const std::filesystem::path& p : written) ctx.out << " " << p.string();
   ctx.out << "\n";
-  return t.missing.empty() && t.failed.empty() ? kExitOk : kExitFailure;
+  if (!t.missing.empty() || !t.failed.empty()) return kExitFailure;
+  if (require_cleared) {
+    const nlohmann::json& total = t.json.at("totals");
+    const int boats = total.value("boats", 0);
+    const int cleared = total.value("boats_cleared", 0);
+    const int lost = total.value("lost", 0);
+    const int collisions = total.value("collisions", 0);
+    if (cleared < boats || lost > 0 || collisions > 0) {
+      ctx.err << "binpick campaign merge: " << cleared << " of " << boats << " boats cleared, "
+              << lost << " pellets lost, " << collisions
+              << " collisions (--require-cleared: every boat, none lost, none)\n";
+      return kExitFailure;
+    }
+  }
+  return kExitOk;
 }
 
 }  // namespace
@@ -254,7 +273,7 @@ void AddCampaignCommands(CLI::App& app, CliContext& ctx) {
       ->expected(1, 100)
       ->capture_default_str();
   plan->add_option("--twin-truth", p->twin_truth,
-                   "eval-perception: the twin as built (default: the configuration)");
+                   "the twin as built (default: the configuration itself)");
   plan->callback([&ctx, p] { Guarded(ctx, [&ctx, p] { return Plan(ctx, *p); })(); });
 
   auto manifest = std::make_shared<std::string>();
@@ -277,7 +296,8 @@ void AddCampaignCommands(CLI::App& app, CliContext& ctx) {
   auto missing = std::make_shared<bool>(false);
   CLI::App* merge = campaign->add_subcommand(
       "merge",
-      "Read every job's result and write campaign.md, campaign.json and campaign.png; "
+      "Read every job's result and write campaign.md, campaign.json, campaign.png and "
+      "campaign-boats.png; "
       "exit 1 when jobs are missing or failed (they are named)");
   auto merge_dir = std::make_shared<std::string>();
   merge->add_option("dir", *merge_dir,
@@ -286,7 +306,10 @@ void AddCampaignCommands(CLI::App& app, CliContext& ctx) {
   merge->add_option("--out", *merge_out, "where the table goes (default: beside the manifest)");
   merge->add_flag("--missing", *missing,
                   "only print the indices missing or failed, comma-separated (for a resume)");
-  merge->callback([&ctx, merge_manifest, merge_out, missing, merge_dir] {
+  auto require_cleared = std::make_shared<bool>(false);
+  merge->add_flag("--require-cleared", *require_cleared,
+                  "exit 1 also unless every boat was cleared with no pellet lost and no collision");
+  merge->callback([&ctx, merge_manifest, merge_out, missing, merge_dir, require_cleared] {
     if (merge_manifest->empty() && merge_dir->empty()) {
       ctx.err << "binpick campaign merge: give the campaign's folder or --manifest\nRun with "
                  "--help for more information.\n";
@@ -297,8 +320,8 @@ void AddCampaignCommands(CLI::App& app, CliContext& ctx) {
         merge_manifest->empty() ? (std::filesystem::path(*merge_dir) / "manifest.jsonl").string()
                                 : *merge_manifest;
     const std::string out = merge_out->empty() ? *merge_dir : *merge_out;
-    Guarded(ctx, [&ctx, manifest_file, out, missing] {
-      return Merge(ctx, manifest_file, out, *missing);
+    Guarded(ctx, [&ctx, manifest_file, out, missing, require_cleared] {
+      return Merge(ctx, manifest_file, out, *missing, *require_cleared);
     })();
   });
 }

@@ -43,6 +43,7 @@ struct ClearArgs : PileArgs {
   bool dry_run = false;
   double robot_wait_s = 3.0;
   std::optional<bool> fusion;  // --fusion/--no-fusion over the configuration's perception.fusion
+  std::string twin_truth;      // the twin as built; the controller uses --config
   UiArgs ui;
 };
 
@@ -68,6 +69,16 @@ int Clear(CliContext& ctx, const ClearArgs& a) {
   const auto wall0 = std::chrono::steady_clock::now();
   TwinCellOptions to;
   to.pile = a;
+  if (!a.twin_truth.empty()) {
+    to.truth = hw::LoadCellConfig(a.twin_truth);
+    if (to.truth->robot.backend != hw::RobotBackend::kTwin ||
+        to.truth->camera.backend != hw::CameraBackend::kTwin ||
+        to.truth->scanner.backend != hw::ScannerBackend::kTwin) {
+      ctx.err << "binpick clear: --twin-truth " << a.twin_truth
+              << " must describe the twin (every backend twin)\n";
+      return kExitUsage;
+    }
+  }
   to.robot = a.robot == "kuka-twin" ? TwinRobot::kKukaTwin : TwinRobot::kSimulated;
   to.krl_program = a.krl;
   to.real_time = a.real_time;
@@ -237,6 +248,11 @@ void AddClearCommand(CLI::App& app, CliContext& ctx) {
                    "the configured uncertainty)")
       ->expected(2)
       ->check(CLI::Range(-200.0, 200.0));
+  clear
+      ->add_option("--twin-truth", a->twin_truth,
+                   "the twin as built (its arm, its sensors' mounts, lens and clock; e.g. "
+                   "scenes/cell-as-built.yaml); the controller knows only --config")
+      ->check(CLI::ExistingFile);
   AddFusionFlags(*clear, a->fusion, "refine each scan's pellets with the camera image, or not");
   AddDryRunOptions(*clear, a->dry_run, a->robot_wait_s);
   AddUiOptions(*clear, a->ui);

@@ -89,7 +89,12 @@ int EvalPerception(CliContext& ctx, const EvalOptions& o) {
         std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - fuse0)
             .count());
     perception::AddFusionStats(fusion_total, fs);
-    const std::vector<twin::PelletTruth> truth = world.Truth();
+    // In the frame the robot's own poses are in: an arm as built stands on its real base.
+    std::vector<twin::PelletTruth> truth = world.Truth();
+    if (truth_cfg.robot.as_built) {
+      const hw::Pose X_RealBaseBase = truth_cfg.robot.as_built->X_BaseRealBase.inverse();
+      for (twin::PelletTruth& t : truth) t.X_BasePellet = X_RealBaseBase * t.X_BasePellet;
+    }
     nlohmann::json scene_without = ScoreScene(r.detections, truth, diameter, without);
     nlohmann::json scene_with = ScoreScene(fused.detections, truth, diameter, with);
     nlohmann::json& main = fusion ? scene_with : scene_without;

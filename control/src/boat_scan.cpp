@@ -83,6 +83,26 @@ std::vector<hw::ScanCommand> DefaultBoatScan(const hw::CellConfig& config,
   return PlanBoatScan(config, scanner, scanner.range_max_m - 0.003, 0.045);
 }
 
+hw::BoatConfig MouthRegion(const hw::CellConfig& cfg, const Eigen::Vector3d& mouth_Base) {
+  const double half_diagonal =
+      0.5 * std::hypot(cfg.pellet.diameter_m, cfg.pellet.length_m);  // a pellet's reach
+  hw::BoatConfig region;
+  region.X_BaseBoat = hw::MakePose(mouth_Base, Eigen::Matrix3d::Identity());
+  region.interior_length_m = cfg.tube.inner_diameter_m + 4 * half_diagonal + 0.01;
+  region.interior_width_m = region.interior_length_m;
+  region.wall_height_m = 0.0;  // nothing stands round the mouth
+  region.wall_thickness_m = 0.0;
+  return region;
+}
+
+std::vector<hw::ScanCommand> PlanMouthScan(const hw::CellConfig& cfg, const hw::ScannerInfo& laser,
+                                           const Eigen::Vector3d& mouth_Base) {
+  hw::CellConfig around = cfg;
+  around.boat = MouthRegion(cfg, mouth_Base);
+  const double top = std::hypot(cfg.pellet.diameter_m, cfg.pellet.length_m) + 0.005;
+  return PlanBoatScan(around, laser, laser.range_max_m - 0.003, top);
+}
+
 BoatScan ScanBoat(hw::Robot& robot, hw::ProfileScanner& scanner, const hw::CellConfig& cfg,
                   const std::vector<hw::ScanCommand>& plan, std::chrono::milliseconds timeout,
                   const ScanProgress& progress) {

@@ -224,6 +224,7 @@ struct Variant {
   int jobs = 0, done = 0, missing = 0, failed = 0;
   // clear
   int cleared = 0, pellets = 0, in_collector = 0, lost = 0, collisions = 0, attempts = 0, picks = 0;
+  int jams = 0, jams_recovered = 0;
   std::vector<double> cycle_s, wall_s;
   // eval-perception
   std::vector<double> recall, precision, position_mm, axis_deg;
@@ -259,8 +260,8 @@ CampaignTable MergeCampaign(const std::vector<CampaignJob>& jobs,
   nlohmann::json rows = nlohmann::json::array();
   std::ostringstream jobs_md;
   jobs_md << "| job | variant | seed | status | cleared | in collector | lost | collisions | "
-             "grasp success | cycle s | recall | precision | wall s |\n"
-             "|---|---|---|---|---|---|---|---|---|---|---|---|---|\n";
+             "grasp success | jams (recovered) | cycle s | recall | precision | wall s |\n"
+             "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|\n";
   for (std::size_t i = 0; i < jobs.size(); ++i) {
     const CampaignJob& job = jobs[i];
     const nlohmann::json& r = results[i];
@@ -288,7 +289,7 @@ CampaignTable MergeCampaign(const std::vector<CampaignJob>& jobs,
     }
     row["status"] = status;
     const double wall = r.is_null() ? 0.0 : Number(r, "wall_time_s");
-    std::string cells = "| | | | | | | | ";
+    std::string cells = "| | | | | | | | | ";
     if (status == "done" && job.kind == "clear") {
       const nlohmann::json& rep = r["report"];
       const bool ok = rep.value("success", false);
@@ -299,6 +300,10 @@ CampaignTable MergeCampaign(const std::vector<CampaignJob>& jobs,
       const int attempts = rep.value("attempts", 0);
       const int picks = rep.value("picks", 0);
       const double cycle = Number(rep, "cycle_time_s_mean");
+      const int jams = rep.value("jams", 0);
+      const int recovered = rep.value("jams_recovered", 0);
+      v.jams += jams;
+      v.jams_recovered += recovered;
       v.cleared += ok;
       v.pellets += initial;
       v.in_collector += collector;
@@ -315,13 +320,16 @@ CampaignTable MergeCampaign(const std::vector<CampaignJob>& jobs,
                   {"collisions", collisions},
                   {"attempts", attempts},
                   {"picks", picks},
+                  {"jams", jams},
+                  {"jams_recovered", recovered},
                   {"cycle_time_s_mean", cycle},
                   {"wall_time_s", wall}});
       cells = "| " + std::string(ok ? "yes" : "**no**") + " | " + std::to_string(collector) + "/" +
               std::to_string(initial) + " | " + std::to_string(lost) + " | " +
               std::to_string(collisions) + " | " +
               (attempts > 0 ? Percent(static_cast<double>(picks) / attempts) + " %" : "-") + " | " +
-              Fixed(cycle, 2) + " | | ";
+              std::to_string(jams) + " (" + std::to_string(recovered) + ") | " + Fixed(cycle, 2) +
+              " | | ";
     } else if (status == "done") {
       const nlohmann::json& rep = r["report"];
       const double recall = Number(rep, "recall");
@@ -334,7 +342,7 @@ CampaignTable MergeCampaign(const std::vector<CampaignJob>& jobs,
         v.axis_deg.push_back(Number(rep["axis_error_deg"], "median"));
       v.wall_s.push_back(wall);
       row.update({{"recall", recall}, {"precision", precision}, {"wall_time_s", wall}});
-      cells = "| | | | | | | " + Percent(recall) + " % | " + Percent(precision) + " % ";
+      cells = "| | | | | | | | " + Percent(recall) + " % | " + Percent(precision) + " % ";
     }
     rows.push_back(row);
     jobs_md << "| " << job.index << " | " << name << " | " << job.seed << " | " << status << " "
@@ -344,9 +352,9 @@ CampaignTable MergeCampaign(const std::vector<CampaignJob>& jobs,
   nlohmann::json variants_json = nlohmann::json::array();
   std::ostringstream var_md;
   var_md << "| variant | jobs | done | missing | failed | cleared | clearance (95 % CI) | lost | "
-            "collisions | grasp success (95 % CI) | cycle s (95 % CI) | recall | precision | "
-            "wall s mean |\n"
-            "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|\n";
+            "collisions | grasp success (95 % CI) | jams (recovered) | cycle s (95 % CI) | recall | "
+            "precision | wall s mean |\n"
+            "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|\n";
   Variant total;
   total.name = "all";
   for (const std::string& name : order) {
@@ -375,19 +383,24 @@ CampaignTable MergeCampaign(const std::vector<CampaignJob>& jobs,
                  {"picks", v.picks},
                  {"grasp_success", grasp},
                  {"grasp_success_ci95", Interval(grasp_ci)},
+                 {"jams", v.jams},
+                 {"jams_recovered", v.jams_recovered},
                  {"cycle_time_s_mean", Mean(v.cycle_s)},
                  {"cycle_time_s_ci95_half", Half95(v.cycle_s)}});
       cells = std::to_string(v.cleared) + " | " + Percent(clearance) + " % (" +
               Percent(clear_ci.first) + " to " + Percent(clear_ci.second) + ") | " +
               std::to_string(v.lost) + " | " + std::to_string(v.collisions) + " | " +
               Percent(grasp) + " % (" + Percent(grasp_ci.first) + " to " +
-              Percent(grasp_ci.second) + ") | " + Fixed(Mean(v.cycle_s), 2) + " +- " +
+              Percent(grasp_ci.second) + ") | " + std::to_string(v.jams) + " (" +
+              std::to_string(v.jams_recovered) + ") | " + Fixed(Mean(v.cycle_s), 2) + " +- " +
               Fixed(Half95(v.cycle_s), 2) + " | | ";
       total.cleared += v.cleared;
       total.lost += v.lost;
       total.collisions += v.collisions;
       total.attempts += v.attempts;
       total.picks += v.picks;
+      total.jams += v.jams;
+      total.jams_recovered += v.jams_recovered;
       total.pellets += v.pellets;
       total.in_collector += v.in_collector;
       total.cycle_s.insert(total.cycle_s.end(), v.cycle_s.begin(), v.cycle_s.end());
@@ -397,8 +410,8 @@ CampaignTable MergeCampaign(const std::vector<CampaignJob>& jobs,
                  {"precision_mean", Mean(v.precision)},
                  {"position_error_mm_median_mean", Mean(v.position_mm)},
                  {"axis_error_deg_median_mean", Mean(v.axis_deg)}});
-      cells =
-          " | | | | | | " + Percent(Mean(v.recall)) + " % | " + Percent(Mean(v.precision)) + " % ";
+      cells = " | | | | | | | " + Percent(Mean(v.recall)) + " % | " + Percent(Mean(v.precision)) +
+              " % ";
     }
     variants_json.push_back(vj);
     var_md << "| " << name << " | " << v.jobs << " | " << v.done << " | " << v.missing << " | "
@@ -430,6 +443,8 @@ CampaignTable MergeCampaign(const std::vector<CampaignJob>& jobs,
         {"lost", total.lost},
         {"collisions", total.collisions},
         {"grasp_success", total.attempts ? static_cast<double>(total.picks) / total.attempts : 0.0},
+        {"jams", total.jams},
+        {"jams_recovered", total.jams_recovered},
         {"cycle_time_s_mean", Mean(total.cycle_s)},
         {"wall_time_s_sum",
          [&] {
@@ -447,7 +462,7 @@ CampaignTable MergeCampaign(const std::vector<CampaignJob>& jobs,
     md << "; " << total.cleared << " of " << clear_done << " boats cleared, " << total.lost
        << " pellets lost, " << total.collisions << " collisions, grasp success "
        << Percent(total.attempts ? static_cast<double>(total.picks) / total.attempts : 0.0)
-       << " %, mean cycle " << Fixed(Mean(total.cycle_s), 2) << " s a pellet (simulated)";
+       << " %, " << total.jams << " jams (" << total.jams_recovered << " recovered), mean cycle " << Fixed(Mean(total.cycle_s), 2) << " s a pellet (simulated)";
   }
   md << ".\n\n";
   const auto list = [](const std::vector<int>& v) {
@@ -576,6 +591,57 @@ void WriteCampaignChart(const CampaignTable& table, const std::filesystem::path&
   for (const hw::Rgb c : {clearance_c, grasp_c, cycle_c, recall_c}) {
     Bar(p, lx, 24, height - 12, height - 24, c);
     lx += 40;
+  }
+  p.Write(file);
+}
+
+void WriteBoatsChart(const CampaignTable& table, const std::filesystem::path& file) {
+  std::vector<const nlohmann::json*> boats;
+  for (const nlohmann::json& row : table.json.at("jobs"))
+    if (row.contains("cycle_time_s_mean")) boats.push_back(&row);
+  const int n = std::max<int>(1, static_cast<int>(boats.size()));
+  const int step = std::clamp(900 / n, 8, 40);
+  const int bar = std::max(4, step * 3 / 4);
+  const int width = 80 + n * step;
+  const int height = 420;
+  // Two panels: the cycle time (top), the attempts per pellet (bottom).
+  const int cycle_base = 190, cycle_top = 30, attempt_base = 380, attempt_top = 230;
+  hw::RgbPicture p(width, height, {255, 255, 255});
+  const hw::Rgb axis{60, 60, 60}, grid{220, 220, 220}, cycle_c{239, 108, 0},
+      attempts_c{21, 101, 192}, failed_c{198, 40, 40};
+  double max_cycle = 1.0, max_attempts = 1.0;
+  for (const nlohmann::json* b : boats) {
+    max_cycle = std::max(max_cycle, b->value("cycle_time_s_mean", 0.0));
+    const int pellets = std::max(1, b->value("pellets", 1));
+    max_attempts =
+        std::max(max_attempts, static_cast<double>(b->value("attempts", 0)) / pellets);
+  }
+  max_cycle = std::ceil(max_cycle);
+  max_attempts = std::ceil(max_attempts * 2) / 2;
+  const auto panel = [&](int base, int top, double max, int digits) {
+    for (int k = 0; k <= 4; ++k) {
+      const int y = base - k * (base - top) / 4;
+      p.Line(50, y, width - 10, y, k == 0 ? axis : grid);
+      Label(p, 2, y - 5, Fixed(max * k / 4, digits), 2, axis);
+    }
+  };
+  panel(cycle_base, cycle_top, max_cycle, 1);
+  panel(attempt_base, attempt_top, max_attempts, 2);
+  for (int i = 0; i < static_cast<int>(boats.size()); ++i) {
+    const nlohmann::json& b = *boats[static_cast<std::size_t>(i)];
+    const int x = 60 + i * step;
+    const double cycle = b.value("cycle_time_s_mean", 0.0);
+    const int pellets = std::max(1, b.value("pellets", 1));
+    const double attempts = static_cast<double>(b.value("attempts", 0)) / pellets;
+    const int cy = cycle_base - static_cast<int>(std::lround(
+                                    std::clamp(cycle / max_cycle, 0.0, 1.0) * (cycle_base - cycle_top)));
+    const int ay =
+        attempt_base - static_cast<int>(std::lround(std::clamp(attempts / max_attempts, 0.0, 1.0) *
+                                                    (attempt_base - attempt_top)));
+    Bar(p, x, bar, cycle_base, cy, cycle_c);
+    Bar(p, x, bar, attempt_base, ay, attempts_c);
+    if (!b.value("cleared", false)) Bar(p, x, bar, cycle_base + 14, cycle_base + 6, failed_c);
+    if (n <= 30) Label(p, x, attempt_base + 10, std::to_string(b.value("seed", 0)), 1, axis);
   }
   p.Write(file);
 }

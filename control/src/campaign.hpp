@@ -33,7 +33,7 @@ struct CampaignJob {
   double diameter_mm = 0.0;  // 0: the configuration's pellet
   double length_mm = 0.0;
   std::string config;            // the cell configuration (an absolute path)
-  std::string twin_truth;        // eval-perception: the twin as built ("" : the configuration)
+  std::string twin_truth;        // the twin as built ("" : the configuration itself)
   std::filesystem::path folder;  // the job's own, under the campaign's results
 
   /// "clear-cell-d12x14-p5-l1-s3" (kind, the configuration's file stem, size, count, layers,
@@ -92,6 +92,9 @@ CampaignTable MergeCampaign(const std::vector<CampaignJob>& jobs,
 /// A PNG chart of the table: per variant, the clearance and grasp success (%, bars with their 95 %
 /// intervals) and the mean cycle (s), each bar labelled with its value.
 void WriteCampaignChart(const CampaignTable& table, const std::filesystem::path& file);
+/// A PNG chart per boat (the clearing jobs, in the jobs' order): above, its mean cycle (s a
+/// pellet); below, its pick attempts per pellet; a boat not cleared marked red under its bars.
+void WriteBoatsChart(const CampaignTable& table, const std::filesystem::path& file);
 
 /// Wilson's 95 % interval of `k` successes in `n` trials, as fractions.
 std::pair<double, double> Wilson95(int k, int n);

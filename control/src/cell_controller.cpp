@@ -124,6 +124,10 @@ struct CellController::Impl {
   ClearOptions options;
   ClearObserver observer;
   GraspPlanner planner;
+  // Grasps on a pellet stuck in the tube's mouth: the mouth's region as its boat, and the tube
+  // only as far as the laser sees its rim (the planner's solid post would hold the pellet's lower
+  // end inside it). Made once the mouth is located.
+  std::optional<GraspPlanner> mouth_planner;
   ClearReport report;
   std::atomic<bool> stop_requested{false};
   // Requests from other threads (the web page, a signal): the lines they log wait here for the
@@ -300,6 +304,13 @@ struct CellController::Impl {
     }
     mouth = m.centre_Base;
     planner.SetTubeMouth(mouth);
+    {
+      hw::CellConfig around = cfg;
+      around.boat = MouthRegion(cfg, mouth);
+      around.tube.X_BaseTube.translation().z() -= 100.0;  // out of the way, far below the floor
+      mouth_planner.emplace(around, options.grasp);
+      mouth_planner->SetTubeView(X_BaseTcp_tube_view);
+    }
     tube_reference = std::move(image);
     tube_reference_edges = m.edge_points;
     report.tube_mouth_Base = mouth;
@@ -317,7 +328,10 @@ struct CellController::Impl {
 
   // The tube's mouth seen again from its view pose: still found where it was, and clear (no
   // pellet on its rim or stuck in it); confirms the last placement.
-  std::optional<event::Fault> CheckMouth() {
+  // `stuck`, when given, says whether the problem is something on or in the mouth (a pellet
+  // stuck there), rather than the mouth not found where it was.
+  std::optional<event::Fault> CheckMouth(bool* stuck = nullptr) {
+    if (stuck) *stuck = false;
     const hw::CommandResult r = Move(hw::CameraPoseCommand{X_BaseTcp_tube_view});
     if (!r.Ok()) return RobotFault("to the tube's view", r);
     const hw::Image image = Grab();
@@ -337,6 +351,7 @@ struct CellController::Impl {
                 std::to_string(m.edge_points) + " rays, against " +
                 std::to_string(tube_reference_edges) + " when it was first located";
       change = perception::CompareImages(tube_reference, image, options.change);
+      if (stuck) *stuck = true;
     }
     Notify("the tube's picture", [&] {
       if (observer.tube_checked) observer.tube_checked(image, m, change, problem.empty());
@@ -515,7 +530,8 @@ struct CellController::Impl {
 
   CellEvent Place() {
     // Past the tube's view: the mouth seen again (and the last pellet seen gone into it).
-    if (std::optional<event::Fault> f = CheckMouth()) {
+    bool stuck = false;
+    if (std::optional<event::Fault> f = CheckMouth(&stuck)) {
       // The robot faults at once when the vacuum drops on the way.
       if (last_move.status == hw::CommandStatus::kFault && last_move.vacuum_lost)
         return LostInTransit("on the way to the tube's view at " +
@@ -524,6 +540,17 @@ struct CellController::Impl {
       // The switch off at the view, the pellet gone: that, not the mouth, is the news.
       if (!dev.robot.LatestState().vacuum)
         return LostInTransit("the vacuum switch was off at the tube's view");
+      // Something stuck on or in the mouth with a pellet on the cup: that pellet goes back into
+      // the boat where it was picked (the next scan finds it again), then the mouth is cleared
+      // as after a jam of the cell's own.
+      if (stuck && options.max_jam_tries > 0) {
+        Log(f->why + ", a pellet on the cup: it goes back into the boat first");
+        const std::string failed = ReleaseWherePicked();
+        if (!failed.empty()) return event::Fault{f->why + "; and a pellet " + failed};
+        if (std::optional<event::Fault> j = RecoverJam(f->why)) return *j;
+        grasp.reset();
+        return event::Placed{};  // not into the tube: the boat is imaged again, as after a drop
+      }
       return *f;
     }
     // The pellet still on the cup (the vacuum switch), whatever the robot made of it.
@@ -544,7 +571,143 @@ struct CellController::Impl {
     pellet_on_cup = false;
     ++report.pellets_removed;
     placement_pending = true;
+    // The mouth seen at once, the cup free: a pellet stuck in it is taken out and inserted again
+    // before the next pick.
+    if (std::optional<event::Fault> f = ConfirmDrop()) return *f;
     return event::Placed{};
+  }
+
+  // After a drop, from the tube's view: the mouth clear confirms the placement; a pellet stuck in
+  // it is a jam, dealt with by RecoverJam.
+  std::optional<event::Fault> ConfirmDrop() {
+    bool stuck = false;
+    std::optional<event::Fault> f = CheckMouth(&stuck);
+    if (!f || !stuck || options.max_jam_tries <= 0) return f;
+    return RecoverJam(f->why);
+  }
+
+  std::optional<event::Fault> RecoverJam(const std::string& seen) {
+    ++report.jams;
+    Log("jam: " + seen + "; taking the pellet out of the mouth to insert it again");
+    std::string tried;
+    for (int t = 1; t <= options.max_jam_tries; ++t) {
+      ++report.jam_tries;
+      std::string why;
+      bool lost = false;
+      if (std::optional<event::Fault> f = TryUnjam(&why, &lost)) {
+        report.jam_outcomes.push_back("jam " + std::to_string(report.jams) + ": try " +
+                                      std::to_string(t) + " ended the run: " + f->why);
+        ++report.jams_unrecovered;
+        return f;
+      }
+      tried += (tried.empty() ? "" : "; ") + std::string("try ") + std::to_string(t) + ": " + why;
+      bool still_stuck = false;
+      std::optional<event::Fault> check = CheckMouth(&still_stuck);
+      if (!check && lost) {
+        ++report.jams_unrecovered;
+        report.jam_outcomes.push_back("jam " + std::to_string(report.jams) +
+                                      ": the pellet was lost on the way (" + tried + ")");
+        Log("jam: the mouth is clear, the pellet lost on the way");
+        return std::nullopt;
+      }
+      if (!check) {
+        ++report.jams_recovered;
+        report.jam_outcomes.push_back("jam " + std::to_string(report.jams) + ": cleared after " +
+                                      std::to_string(t) + (t == 1 ? " try (" : " tries (") +
+                                      tried + ")");
+        Log("jam cleared: " + why + "; the mouth is clear");
+        return std::nullopt;
+      }
+      if (!still_stuck) {
+        ++report.jams_unrecovered;
+        report.jam_outcomes.push_back("jam " + std::to_string(report.jams) + ": " + check->why);
+        return check;
+      }
+      Log("jam: try " + std::to_string(t) + " (" + why + ") left the mouth not clear");
+    }
+    ++report.jams_unrecovered;
+    report.jam_outcomes.push_back("jam " + std::to_string(report.jams) + ": not cleared (" +
+                                  tried + ")");
+    return event::Fault{"a pellet is stuck in the tube's mouth: " +
+                        std::to_string(options.max_jam_tries) +
+                        " tries to take it out and insert it again did not clear it (" + tried +
+                        "); take it out by hand"};
+  }
+
+  // One try at a jam: the laser over the mouth, the stuck pellet found in its cloud, picked and
+  // dropped into the tube again, coaxial with the mouth as located (its pose on the cup now known
+  // from the scan). Says in `why` what it did; a fault only when the run cannot go on.
+  std::optional<event::Fault> TryUnjam(std::string* why, bool* lost) {
+    const double t0 = Now();
+    const std::vector<hw::ScanCommand> plan = PlanMouthScan(cfg, dev.scanner.Info(), mouth);
+    BoatScan scan = ScanBoat(dev.robot, dev.scanner, cfg, plan, options.command_timeout);
+    report.scan_s += Now() - t0;
+    const hw::BoatConfig region = MouthRegion(cfg, mouth);
+    perception::DetectResult found =
+        perception::Detect(scan.cloud, region, cfg.pellet, options.detect);
+    report.perception_s += found.latency_s;
+    if (found.detections.empty()) {
+      *why = "the laser found no pellet at the mouth (" + found.empty_reason + ")";
+      return std::nullopt;
+    }
+    mouth_planner->SetScene(scan.cloud);
+    const hw::Joints q_now = dev.robot.LatestState().joints;
+    std::optional<GraspPlan> plan_on;
+    std::string refused;
+    for (const perception::Detection& d : found.detections) {
+      Result<GraspPlan, GraspRejection> g = mouth_planner->PlanGrasp(d, q_now);
+      if (g) {
+        plan_on = std::move(*g);
+        break;
+      }
+      refused = g.Error().why;
+    }
+    if (!plan_on) {
+      *why = "no grasp on the stuck pellet: " + refused;
+      return std::nullopt;
+    }
+    const perception::Detection& d = plan_on->detection;
+    char seen[200];
+    std::snprintf(seen, sizeof seen, "the %s pellet at X %.1f Y %.1f Z %.1f mm, axis %.0f deg from the tube's",
+                  std::string(hw::ToString(d.posture)).c_str(), d.centre_Base.x() * 1e3,
+                  d.centre_Base.y() * 1e3, d.centre_Base.z() * 1e3,
+                  hw::RadToDeg(std::acos(std::min(1.0, std::abs(d.axis_Base.z())))));
+    Log(std::string("jam: ") + seen + ", picked from the mouth at " +
+        hw::FormatKuka(hw::ToKuka(plan_on->X_BaseTcp_grasp)));
+    pellet_on_cup = true;
+    const hw::CommandResult r =
+        Move(hw::PickCommand{plan_on->X_BaseTcp_grasp, plan_on->approach_m});
+    if (r.status == hw::CommandStatus::kRefused) {
+      pellet_on_cup = false;
+      *why = std::string(seen) + ": the pick was refused: " + r.detail;
+      return std::nullopt;
+    }
+    if (!r.Ok()) return RobotFault("the pick from the tube's mouth", r);
+    if (!r.state.vacuum) {
+      pellet_on_cup = false;
+      *why = std::string(seen) + ": no vacuum after the pick";
+      return std::nullopt;
+    }
+    const Result<DropPlan> drop = planner.PlanDrop(*plan_on, mouth, r.state.joints);
+    if (!drop) {
+      return event::Fault{"no drop pose into the tube for the pellet taken out of its mouth: " +
+                          drop.Error() + " (the pellet is on the cup)"};
+    }
+    const hw::CommandResult dr = Move(hw::DropCommand{drop->X_BaseTcp, drop->approach_m});
+    if (dr.status == hw::CommandStatus::kFault && dr.vacuum_lost) {
+      pellet_on_cup = false;
+      ++report.lost_in_transit;
+      *lost = true;
+      *why = std::string(seen) + ": lost from the cup on the way to the drop: " + dr.detail;
+      if (const Result<Done> ack = dev.robot.AcknowledgeFault(); !ack)
+        return event::Fault{"the robot's fault after losing a pellet cannot be cleared: " +
+                            ack.Error()};
+      return std::nullopt;
+    }
+    if (!dr.Ok()) return RobotFault("the drop of the pellet taken out of the mouth", dr);
+    pellet_on_cup = false;
+    *why = std::string(seen) + ": taken out and dropped in again";
+    return std::nullopt;
   }
 
   CellEvent Monitor() {
@@ -642,21 +805,30 @@ struct CellController::Impl {
       return "a pellet is still on the cup: the robot cannot put it back (status " +
              std::to_string(s.status) + "); take it off by hand";
     }
+    const std::string failed = ReleaseWherePicked();
+    if (!failed.empty()) return "a pellet " + failed;
+    report.held_pellet_put_back = true;
+    return "the pellet on the cup was put back into the boat at " +
+           hw::FormatKuka(hw::ToKuka(grasp->X_BaseTcp_grasp)) + ", where it was picked";
+  }
+
+  // The pellet on the cup released where it was picked (that place is free, and reachable from
+  // above), the cup just above its grasp pose. "" when it is off the cup; else what is wrong,
+  // as the end of a sentence that begins "a pellet".
+  std::string ReleaseWherePicked() {
     hw::Pose X = grasp->X_BaseTcp_grasp;
     X.translation().z() += options.put_back_clearance_m;
     const hw::CommandResult r =
         Move(hw::DropCommand{X, cfg.robot.speeds.approach_m}, &report.motion_s);
     if (!r.Ok()) {
-      return "a pellet is still on the cup: putting it back into the boat failed: " + r.detail +
+      return "is still on the cup: putting it back into the boat failed: " + r.detail +
              "; take it off by hand";
     }
     if (dev.robot.LatestState().vacuum) {
-      return "a pellet may still be on the cup: the vacuum switch is on after putting it back";
+      return "may still be on the cup: the vacuum switch is on after putting it back";
     }
-    report.held_pellet_put_back = true;
     pellet_on_cup = false;
-    return "the pellet on the cup was put back into the boat at " + hw::FormatKuka(hw::ToKuka(X)) +
-           ", where it was picked";
+    return "";
   }
 
   ClearReport Run() {

@@ -114,11 +114,16 @@ std::function<void(const ClearReport&, CellState)> ProgressLines(
 }
 
 std::string ProgressCounts(const ClearReport& r) {
-  char text[160];
+  char text[200];
   std::snprintf(text, sizeof text, "placed %d | picks %d/%d attempts | failures %d | scans %d",
                 r.pellets_removed, r.picks, r.attempts, r.seal_failures + r.lost_in_transit,
                 r.scans);
-  return text;
+  std::string line = text;
+  if (r.jams > 0) {
+    std::snprintf(text, sizeof text, " | jams %d (%d cleared)", r.jams, r.jams_recovered);
+    line += text;
+  }
+  return line;
 }
 
 nlohmann::json KukaLinkJson(const hw::KukaRobot& robot) {
@@ -150,6 +155,11 @@ nlohmann::json ControllerReportJson(const ClearReport& r) {
           {"stop_reason", r.stop_reason},
           {"pellets_placed_by_controller", r.pellets_removed},
           {"placements_confirmed", r.placements_confirmed},
+          {"jams", r.jams},
+          {"jam_tries", r.jam_tries},
+          {"jams_recovered", r.jams_recovered},
+          {"jams_unrecovered", r.jams_unrecovered},
+          {"jam_outcomes", r.jam_outcomes},
           {"attempts", r.attempts},
           {"picks", r.picks},
           {"grasp_success", r.attempts > 0 ? static_cast<double>(r.picks) / r.attempts : 0.0},

@@ -168,7 +168,7 @@ void TwinCell::StartKukaTwin(const TwinCellOptions& o, krl::Module program,
 
 std::unique_ptr<TwinCell> TwinCell::Make(const hw::CellConfig& config, const TwinCellOptions& o,
                                          std::ostream& err) {
-  hw::CellConfig truth = config;
+  hw::CellConfig truth = o.truth ? *o.truth : config;
   Eigen::Vector2d offset = Eigen::Vector2d::Zero();
   if (o.tube_offset_m) {
     offset = *o.tube_offset_m;

@@ -48,6 +48,8 @@ struct TwinCellOptions {
   /// the configured uncertainty.
   std::optional<Eigen::Vector2d> tube_offset_m;
   TwinRobot robot = TwinRobot::kSimulated;
+  /// The twin as built (its arm, its sensors' mounts); none: the controller's configuration.
+  std::optional<hw::CellConfig> truth;
   /// The KUKA twin's program (.src; its .dat beside it).
   std::filesystem::path krl_program = DefaultKrlProgram();
   /// The KUKA twin in real time (each <Sen> within the cycle in wall time) instead of lock-step.

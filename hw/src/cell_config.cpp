@@ -56,6 +56,23 @@ void ReadRobot(Section s, RobotConfig& robot) {
   kuka.Int("max_late_packets", robot.kuka.max_late_packets, Between(1, 1000));
   kuka.Duration("command_timeout_s", robot.kuka.command_timeout, 1.0, Positive(3600));
   kuka.Finish();
+  Section built = s.Map("as_built");
+  if (built.Present()) {
+    RobotAsBuilt a;
+    built.PoseValue("base", a.X_BaseRealBase);
+    std::array<double, kNumJoints> offsets{};
+    if (built.Numbers("joint_offsets_deg", offsets, kDeg, Between(-1, 1))) {
+      for (int i = 0; i < kNumJoints; ++i) a.joint_offsets_rad[i] = offsets[i];
+    }
+    Section origins = built.Map("joint_origin_errors_mm");
+    for (int i = 0; i < kNumJoints; ++i) {
+      const std::string key = "A" + std::to_string(i + 1);
+      origins.Vector3(key, a.joint_origin_errors_m[static_cast<std::size_t>(i)], kMm);
+    }
+    origins.Finish();
+    built.Finish();
+    robot.as_built = a;
+  }
   s.Finish();
 }
 
@@ -222,6 +239,32 @@ void CrossCheck(const CellConfig& cfg, Problems& p) {
            "the cup's " + Number(cfg.gripper.cup_diameter_m * 1e3) +
                " mm is wider than the pellet (" + Number(cfg.pellet.diameter_m * 1e3) +
                " mm): it cannot seal on its end");
+  }
+
+  // The arm as built: the twin's truth, of the order of a real arm's errors (an error of
+  // centimetres or degrees is a mistake in the file, not an arm).
+  if (cfg.robot.as_built) {
+    const RobotAsBuilt& a = *cfg.robot.as_built;
+    if (good({"robot.backend"}) && cfg.robot.backend != RobotBackend::kTwin) {
+      report({"robot.as_built", "robot.backend"},
+             "is the twin's arm as built; a configuration for a real robot (backend kuka) "
+             "cannot have one (a real arm is as it is built)");
+    }
+    const double base_mm = a.X_BaseRealBase.translation().norm() * 1e3;
+    const double base_deg = RadToDeg(Eigen::AngleAxisd(a.X_BaseRealBase.linear()).angle());
+    if (good({"robot.as_built.base"}) && (base_mm > 20.0 || base_deg > 1.0)) {
+      report({"robot.as_built.base", "robot.as_built"},
+             "the real base lies " + Number(base_mm) + " mm and " + Number(base_deg) +
+                 " deg from the nominal one; at most 20 mm and 1 deg");
+    }
+    for (int i = 0; i < kNumJoints; ++i) {
+      const std::string key = "robot.as_built.joint_origin_errors_mm.A" + std::to_string(i + 1);
+      const double e_mm = a.joint_origin_errors_m[static_cast<std::size_t>(i)].norm() * 1e3;
+      if (good({key.c_str()}) && e_mm > 5.0) {
+        report({key.c_str(), "robot.as_built"},
+               "an error of " + Number(e_mm) + " mm in a joint's origin; at most 5 mm");
+      }
+    }
   }
 
   // The safety envelope, then what must lie inside it.

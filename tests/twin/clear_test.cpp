@@ -672,11 +672,13 @@ TEST(ClearFaults, ATubeMouthBlockedFromTheStartStopsBeforeAnyPick) {
   EXPECT_EQ(o.fixed_collisions, 0);
 }
 
-TEST(ClearFaults, ATubeMouthBlockedDuringTheRunStopsAndPutsTheHeldPelletBack) {
+TEST(ClearFaults, ATubeMouthBlockedDuringTheRunIsClearedWithTheHeldPelletPutBackFirst) {
   auto cell = MakeCell(5, 8, 1);
   // While the second pick lifts its pellet, another pellet of the boat lands across the mouth
   // (as if the first had bounced back onto it): the check at the tube's view, with the second
-  // pellet on the cup, finds the mouth not clear.
+  // pellet on the cup, finds the mouth not clear. The pellet on the cup is not dropped onto it: it
+  // goes back into the boat where it was picked, the one across the mouth is taken off it and
+  // inserted, and the clearing goes on.
   int picks_seen = 0;
   bool lifted = false;
   int blocker = -1;
@@ -694,10 +696,51 @@ TEST(ClearFaults, ATubeMouthBlockedDuringTheRunStopsAndPutsTheHeldPelletBack) {
   const ClearReport r = controller.Run();
   cell->Arm().RemoveCycleObserver(handle);
   ASSERT_GE(blocker, 0);
+  EXPECT_TRUE(r.cleared) << r.stop_reason;
+  EXPECT_EQ(r.jams, 1);
+  EXPECT_EQ(r.jams_recovered, 1);
+  bool put_back = false;
+  for (const std::string& line : r.log)
+    put_back |= line.find("it goes back into the boat first") != std::string::npos;
+  EXPECT_TRUE(put_back);
+  EXPECT_FALSE(cell->Robot().LatestState().fault);
+  const Outcome o = Where(*cell);
+  EXPECT_EQ(o.collector, 5);
+  EXPECT_EQ(o.boat, 0);
+  EXPECT_EQ(o.mouth, 0);
+  EXPECT_EQ(o.lost, 0);
+  EXPECT_EQ(o.fixed_collisions, 0);
+}
+
+TEST(ClearFaults, WithoutJamTriesABlockedMouthStopsTheRunAndPutsTheHeldPelletBack) {
+  auto cell = MakeCell(5, 8, 1);
+  // While the second pick lifts its pellet, another pellet of the boat lands across the mouth
+  // (as if the first had bounced back onto it): the check at the tube's view, with the second
+  // pellet on the cup, finds the mouth not clear.
+  int picks_seen = 0;
+  bool lifted = false;
+  int blocker = -1;
+  const int handle = cell->Arm().AddCycleObserver([&](const hw::RobotState& s) {
+    const bool lifting = s.vacuum && s.status == static_cast<int>(hw::kuka::Command::kPick);
+    if (lifting && !lifted && ++picks_seen == 2 && blocker < 0) {
+      for (int i = 0; i < cell->world.PelletCount() && blocker < 0; ++i)
+        if (i != cell->world.HeldPellet() && cell->world.Location(i) == twin::PelletLocation::kBoat)
+          blocker = i;
+      cell->world.PlacePellet(blocker, AcrossTheMouth(*cell));
+    }
+    lifted = lifting;
+  });
+  ClearOptions no_tries;
+  no_tries.max_jam_tries = 0;  // a cell told not to clear jams itself
+  CellController controller(Config(), {cell->Robot(), cell->Camera(), cell->Scanner()}, no_tries);
+  const ClearReport r = controller.Run();
+  cell->Arm().RemoveCycleObserver(handle);
+  ASSERT_GE(blocker, 0);
   EXPECT_FALSE(r.cleared);
   EXPECT_NE(r.stop_reason.find("the tube's mouth"), std::string::npos) << r.stop_reason;
-  EXPECT_NE(r.stop_reason.find("after the last drop"), std::string::npos) << r.stop_reason;
   EXPECT_EQ(r.pellets_removed, 1);
+  EXPECT_EQ(r.placements_confirmed, 1);  // seen clear right after the first drop
+  EXPECT_EQ(r.jams, 0);
   // The pellet on the cup is not dropped onto the blocked mouth: it goes back into the boat.
   EXPECT_TRUE(r.held_pellet_put_back) << r.held_pellet_at_stop;
   const nlohmann::json j = internal::ControllerReportJson(r);
@@ -714,13 +757,13 @@ TEST(ClearFaults, ATubeMouthBlockedDuringTheRunStopsAndPutsTheHeldPelletBack) {
   EXPECT_EQ(o.fixed_collisions, 0);
 }
 
-TEST(ClearFaults, APelletThatSlipsInTheCupJamsAtTheMouthAndTheNextCheckStopsTheRun) {
+TEST(ClearFaults, APelletThatSlipsInTheCupJamsAtTheMouthAndIsTakenOutAndInsertedAgain) {
   auto cell = MakeCell(3, 5, 1);
   // On the way to the tube with the first pellet, it slips 3 mm across the cup's face and the
   // cup keeps its seal: nothing on the cell can see it (the camera does not see the cup). Dropped
-  // off the axis, the real tube catches it on its mouth (0.5 mm of clearance); the check at the
-  // tube's view before the next drop finds the mouth not clear and stops, the pellet then on the
-  // cup put back into the boat.
+  // off the axis, the real tube catches it on its mouth (0.5 mm of clearance). The view of the
+  // mouth right after the drop finds it not clear: the laser over the mouth finds the stuck
+  // pellet, the cup takes it out and drops it in again, coaxial with the mouth.
   bool slipped = false;
   const int handle = cell->Arm().AddCycleObserver([&](const hw::RobotState& s) {
     if (slipped || !s.vacuum || s.status != static_cast<int>(hw::kuka::Command::kCameraPose))
@@ -739,17 +782,60 @@ TEST(ClearFaults, APelletThatSlipsInTheCupJamsAtTheMouthAndTheNextCheckStopsTheR
   const ClearReport r = controller.Run();
   cell->Arm().RemoveCycleObserver(handle);
   ASSERT_TRUE(slipped);
-  EXPECT_FALSE(r.cleared);
-  EXPECT_NE(r.stop_reason.find("the tube's mouth"), std::string::npos) << r.stop_reason;
-  EXPECT_NE(r.stop_reason.find("after the last drop"), std::string::npos) << r.stop_reason;
-  EXPECT_EQ(r.placements_confirmed, 0);
-  EXPECT_TRUE(r.held_pellet_put_back) << r.held_pellet_at_stop;
+  EXPECT_TRUE(r.cleared) << r.stop_reason;
+  EXPECT_EQ(r.jams, 1);
+  EXPECT_EQ(r.jams_recovered, 1);
+  EXPECT_EQ(r.jams_unrecovered, 0);
+  EXPECT_GE(r.jam_tries, 1);
+  EXPECT_LE(r.jam_tries, ClearOptions{}.max_jam_tries);
+  ASSERT_EQ(r.jam_outcomes.size(), 1u);
+  EXPECT_NE(r.jam_outcomes[0].find("cleared after"), std::string::npos) << r.jam_outcomes[0];
+  const nlohmann::json j = internal::ControllerReportJson(r);
+  EXPECT_EQ(j.at("jams").get<int>(), 1);
+  EXPECT_EQ(j.at("jams_recovered").get<int>(), 1);
+  EXPECT_EQ(r.placements_confirmed, 3);
   const Outcome o = Where(*cell);
-  EXPECT_EQ(o.mouth, 1);  // the slipped one, where the tube caught it
-  EXPECT_EQ(o.boat, 2);   // the one never picked and the one put back
-  EXPECT_EQ(o.collector, 0);
+  EXPECT_EQ(o.collector, 3);
+  EXPECT_EQ(o.mouth, 0);
+  EXPECT_EQ(o.boat, 0);
   EXPECT_EQ(o.lost, 0);
   EXPECT_EQ(o.fixed_collisions, 0);
+}
+
+TEST(ClearFaults, AJamThatComesBackAfterEveryTryStopsTheRunAfterTheTries) {
+  auto cell = MakeCell(3, 5, 1);
+  // After the first drop a pellet lies across the mouth, and the test puts it back there whenever
+  // the empty cup looks at the mouth: every try to clear it ends with the mouth not clear, and
+  // after the tries the run stops, saying so; nothing else is dropped onto it.
+  int blocker = -1;
+  int placed_back = 0;
+  const int handle = cell->Arm().AddCycleObserver([&](const hw::RobotState& s) {
+    if (blocker < 0 && s.vacuum && s.status == static_cast<int>(hw::kuka::Command::kCameraPose)) {
+      for (int i = 0; i < cell->world.PelletCount() && blocker < 0; ++i)
+        if (i != cell->world.HeldPellet() && cell->world.Location(i) == twin::PelletLocation::kBoat)
+          blocker = i;
+    }
+    // Whenever the blocker is not on the mouth and the empty cup is at a camera pose, back on it.
+    if (blocker >= 0 && !s.vacuum && cell->world.HeldPellet() < 0 &&
+        cell->world.Location(blocker) != twin::PelletLocation::kMouth &&
+        s.status == static_cast<int>(hw::kuka::Command::kCameraPose)) {
+      cell->world.PlacePellet(blocker, AcrossTheMouth(*cell));
+      ++placed_back;
+    }
+  });
+  CellController controller(Config(), {cell->Robot(), cell->Camera(), cell->Scanner()});
+  const ClearReport r = controller.Run();
+  cell->Arm().RemoveCycleObserver(handle);
+  ASSERT_GE(blocker, 0);
+  EXPECT_FALSE(r.cleared);
+  EXPECT_NE(r.stop_reason.find("stuck in the tube's mouth"), std::string::npos) << r.stop_reason;
+  EXPECT_EQ(r.jams, 1);
+  EXPECT_EQ(r.jams_recovered, 0);
+  EXPECT_EQ(r.jams_unrecovered, 1);
+  EXPECT_EQ(r.jam_tries, ClearOptions{}.max_jam_tries);
+  EXPECT_GE(placed_back, 1);
+  EXPECT_FALSE(cell->Robot().LatestState().fault);
+  EXPECT_EQ(Where(*cell).fixed_collisions, 0);
 }
 
 TEST(CellWorld, APelletCanSlipOnlyWhileHeld) {

@@ -1,10 +1,14 @@
 #include <array>
+#include <cstdio>
+#include <string_view>
 
 #include <mujoco/mujoco.h>
+#include <tinyxml2.h>
 
 #include <binpick/hw/errors.hpp>
 #include <binpick/twin/arm_model.hpp>
 
+#include "arm_as_built.hpp"
 #include "mujoco_util.hpp"
 
 #ifndef BINPICK_SCENES_DIR
@@ -12,6 +16,100 @@
 #endif
 
 namespace binpick::twin {
+
+namespace internal {
+
+namespace {
+
+tinyxml2::XMLElement* FindElement(tinyxml2::XMLElement& root, std::string_view tag,
+                                  std::string_view name) {
+  for (tinyxml2::XMLElement* e = root.FirstChildElement(); e; e = e->NextSiblingElement()) {
+    const char* n = e->Attribute("name");
+    if (e->Name() == tag && n && name == n) return e;
+    if (tinyxml2::XMLElement* found = FindElement(*e, tag, name)) return found;
+  }
+  return nullptr;
+}
+
+std::string Numbers(const double* v, int n) {
+  std::string text;
+  char one[40];
+  for (int i = 0; i < n; ++i) {
+    std::snprintf(one, sizeof one, "%s%.17g", i ? " " : "", v[i]);
+    text += one;
+  }
+  return text;
+}
+
+// A body's pose from its pos and euler (intrinsic x-y-z, degrees: the arm file's compiler
+// settings, which cell_mjcf.cpp insists on) or quat attributes.
+hw::Pose BodyPose(const tinyxml2::XMLElement& body, const std::string& where) {
+  const char* name = body.Attribute("name");
+  const std::string what = where + ": body '" + (name ? name : "?") + "'";
+  for (const char* a : {"axisangle", "xyaxes", "zaxis"}) {
+    if (body.Attribute(a)) {
+      throw Error(what + " gives its orientation as " + a +
+                  "; the arm as built needs euler or quat there");
+    }
+  }
+  double p[3] = {0, 0, 0};
+  if (const char* pos = body.Attribute("pos")) {
+    if (std::sscanf(pos, "%lf %lf %lf", &p[0], &p[1], &p[2]) != 3)
+      throw Error(what + ": pos '" + pos + "' is not three numbers");
+  }
+  Eigen::Matrix3d R = Eigen::Matrix3d::Identity();
+  if (const char* euler = body.Attribute("euler")) {
+    double e[3];
+    if (std::sscanf(euler, "%lf %lf %lf", &e[0], &e[1], &e[2]) != 3)
+      throw Error(what + ": euler '" + euler + "' is not three numbers");
+    R = (Eigen::AngleAxisd(hw::DegToRad(e[0]), Eigen::Vector3d::UnitX()) *
+         Eigen::AngleAxisd(hw::DegToRad(e[1]), Eigen::Vector3d::UnitY()) *
+         Eigen::AngleAxisd(hw::DegToRad(e[2]), Eigen::Vector3d::UnitZ()))
+            .toRotationMatrix();
+  } else if (const char* quat = body.Attribute("quat")) {
+    double q[4];
+    if (std::sscanf(quat, "%lf %lf %lf %lf", &q[0], &q[1], &q[2], &q[3]) != 4)
+      throw Error(what + ": quat '" + quat + "' is not four numbers");
+    R = Eigen::Quaterniond(q[0], q[1], q[2], q[3]).normalized().toRotationMatrix();
+  }
+  return hw::MakePose(Eigen::Vector3d(p[0], p[1], p[2]), R);
+}
+
+void SetBodyPose(tinyxml2::XMLElement& body, const hw::Pose& X) {
+  body.DeleteAttribute("euler");
+  const Eigen::Quaterniond q(X.linear());
+  const double quat[4] = {q.w(), q.x(), q.y(), q.z()};
+  body.SetAttribute("pos", Numbers(X.translation().data(), 3).c_str());
+  body.SetAttribute("quat", Numbers(quat, 4).c_str());
+}
+
+}  // namespace
+
+void ApplyArmAsBuilt(tinyxml2::XMLElement& root, const hw::RobotAsBuilt& as_built,
+                     const std::string& where) {
+  tinyxml2::XMLElement* base = FindElement(root, "body", "kr5_base");
+  if (!base) throw Error(where + ": no body named 'kr5_base'");
+  SetBodyPose(*base, as_built.X_BaseRealBase * BodyPose(*base, where));
+  for (int i = 0; i < hw::kNumJoints; ++i) {
+    const std::string joint = "A" + std::to_string(i + 1);
+    tinyxml2::XMLElement* j = FindElement(*base, "joint", joint);
+    tinyxml2::XMLElement* body = j ? j->Parent()->ToElement() : nullptr;
+    if (!body) throw Error(where + ": no joint named '" + joint + "' in a body");
+    const char* axis = j->Attribute("axis");
+    if (axis && std::string_view(axis) != "0 0 1") {
+      throw Error(where + ": joint " + joint + " turns about '" + axis +
+                  "'; the arm as built needs every joint about its body's z");
+    }
+    hw::Pose X = BodyPose(*body, where);
+    X.translation() += as_built.joint_origin_errors_m[static_cast<std::size_t>(i)];
+    X.linear() = X.linear() * Eigen::AngleAxisd(as_built.joint_offsets_rad[i],
+                                                Eigen::Vector3d::UnitZ())
+                                  .toRotationMatrix();
+    SetBodyPose(*body, X);
+  }
+}
+
+}  // namespace internal
 
 struct ArmModel::Impl {
   internal::ModelPtr model;
@@ -30,6 +128,26 @@ ArmModel::ArmModel(const std::filesystem::path& mjcf) : impl_(std::make_unique<I
   if (!impl_->model) {
     throw Error("twin: cannot load arm model '" + mjcf.string() + "': " + error.data());
   }
+  Find(mjcf);
+}
+
+ArmModel::ArmModel(const std::filesystem::path& mjcf, const hw::RobotAsBuilt& as_built)
+    : impl_(std::make_unique<Impl>()) {
+  const std::string where = "twin: arm model '" + mjcf.string() + "'";
+  tinyxml2::XMLDocument doc;
+  if (doc.LoadFile(mjcf.c_str()) != tinyxml2::XML_SUCCESS) {
+    throw Error(where + ": " + (doc.ErrorStr() ? doc.ErrorStr() : "cannot be read"));
+  }
+  tinyxml2::XMLElement* root = doc.FirstChildElement("mujoco");
+  if (!root) throw Error(where + ": no <mujoco> root element");
+  internal::ApplyArmAsBuilt(*root, as_built, where);
+  tinyxml2::XMLPrinter printer;
+  doc.Print(&printer);
+  impl_->model = internal::LoadMjcfText(printer.CStr(), "arm as built");
+  Find(mjcf);
+}
+
+void ArmModel::Find(const std::filesystem::path& mjcf) {
   mjModel* m = impl_->model.get();
   impl_->data.reset(mj_makeData(m));
   auto need = [&](int type, const char* name, const char* what) {
@@ -66,9 +184,8 @@ hw::Pose ArmModel::FlangePose(const hw::Joints& q) {
   mj_kinematics(m, d);
   const int b = impl_->base_body;
   const int s = impl_->flange_site;
-  const hw::Pose X_WorldBase = internal::PoseFrom(d->xpos + 3 * b, d->xmat + 9 * b);
-  const hw::Pose X_WorldFlange = internal::PoseFrom(d->site_xpos + 3 * s, d->site_xmat + 9 * s);
-  return X_WorldBase.inverse() * X_WorldFlange;
+  (void)b;  // the model's world is the cell's base frame, the arm's own base lies in it
+  return internal::PoseFrom(d->site_xpos + 3 * s, d->site_xmat + 9 * s);
 }
 
 hw::JointLimits ArmModel::Limits() const {

@@ -10,6 +10,7 @@
 #include <binpick/twin/arm_model.hpp>
 #include <binpick/twin/cell_world.hpp>
 
+#include "arm_as_built.hpp"
 #include "cell_layout.hpp"
 
 namespace binpick::twin {
@@ -142,6 +143,8 @@ std::pair<std::string, std::string> ArmParts(const hw::CellConfig& config,
   tinyxml2::XMLElement* base =
       world ? const_cast<tinyxml2::XMLElement*>(FindByName(world, "body", "kr5_base")) : nullptr;
   if (!base) throw Error(where + ": no body named 'kr5_base'");
+  // A real arm's errors, which the controller's kinematics do not know.
+  if (config.robot.as_built) ApplyArmAsBuilt(*root, *config.robot.as_built, where);
   const tinyxml2::XMLElement* flange = FindByName(base, "site", "flange");
   if (!flange) throw Error(where + ": no site named 'flange'");
 

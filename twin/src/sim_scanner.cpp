@@ -3,6 +3,7 @@
 #include <string>
 
 #include <binpick/hw/errors.hpp>
+#include <binpick/twin/arm_model.hpp>
 #include <binpick/twin/sim_scanner.hpp>
 
 #include "cell_layout.hpp"
@@ -155,6 +156,9 @@ SimulatedScanner::SimulatedScanner(const hw::CellConfig& config, const CellWorld
                     options.mount_error),
       X_FlangeScanner_(config.calibration.X_FlangeScanner * options.mount_error),
       rng_(options.seed) {
+  if (config.robot.as_built) {
+    true_arm_ = std::make_unique<ArmModel>(ArmModel::DefaultModelPath(), *config.robot.as_built);
+  }
   observer_ = arm.AddCycleObserver([this](const hw::RobotState& s) { OnCycle(s); });
 }
 
@@ -226,9 +230,16 @@ void SimulatedScanner::OnCycle(const hw::RobotState& state) {
     const double t = static_cast<double>(k) * period;
     if (t < t0) continue;
     const double s = t1 > t0 ? (t - t0) / (t1 - t0) : 1.0;
-    const hw::Pose X_BaseTcp = hw::Interpolate(previous.X_BaseTcp, state.X_BaseTcp, s);
+    hw::Pose X_BaseScanner;
+    if (true_arm_) {
+      // The arm as built: the joints between the two cycles, through its real kinematics.
+      const hw::Joints q = previous.joints + s * (state.joints - previous.joints);
+      X_BaseScanner = true_arm_->FlangePose(q) * X_FlangeScanner_;
+    } else {
+      X_BaseScanner = hw::Interpolate(previous.X_BaseTcp, state.X_BaseTcp, s) * X_TcpScanner_;
+    }
     hw::Profile profile;
-    profile.points = profiler_.Measure(X_BaseTcp * X_TcpScanner_, exposure_s, rng_);
+    profile.points = profiler_.Measure(X_BaseScanner, exposure_s, rng_);
     profile.stamp = hw::FromSeconds(t + options_.latency_s);
     made.push_back(std::move(profile));
   }

@@ -33,6 +33,16 @@ std::vector<hw::ScanCommand> PlanBoatScan(const hw::CellConfig& config,
 std::vector<hw::ScanCommand> DefaultBoatScan(const hw::CellConfig& config,
                                              const hw::ScannerInfo& scanner);
 
+/// The tube's mouth as a small boat without walls, for the laser and perception: its floor the
+/// mouth's rim (z up the base), wide enough for a pellet stuck in or across the mouth.
+hw::BoatConfig MouthRegion(const hw::CellConfig& config, const Eigen::Vector3d& mouth_Base);
+
+/// The sweep of the mouth's region (MouthRegion) as PlanBoatScan sweeps a boat: the rim 3 mm inside
+/// the far end of the range, a pellet's diagonal and some above it seen.
+std::vector<hw::ScanCommand> PlanMouthScan(const hw::CellConfig& config,
+                                           const hw::ScannerInfo& scanner,
+                                           const Eigen::Vector3d& mouth_Base);
+
 struct BoatScan {
   std::vector<hw::Profile> profiles;
   std::vector<std::pair<hw::Timestamp, hw::Timestamp>> windows;  // each lane's sweep

@@ -96,6 +96,9 @@ struct ClearOptions {
   /// A run that stops with a pellet on the cup puts it back where it was picked, the cup this
   /// much above its grasp pose at the release.
   double put_back_clearance_m = 0.003;
+  /// A pellet stuck in the tube's mouth after a drop: this many tries to take it out (the laser
+  /// over the mouth, a pick) and insert it again before the run stops.
+  int max_jam_tries = 3;
   perception::DetectOptions detect;
   /// Used when the configuration's perception.fusion is on: each scan's detections refined with
   /// the reference image taken at the camera home pose right after the scan.
@@ -120,6 +123,13 @@ struct ClearReport {
   int hypotheses_dropped = 0;  // by disturbance monitoring
   int large_disturbances = 0;
   int placements_confirmed = 0;          // the mouth found clear after the drop
+  // A pellet found stuck in the mouth after its drop: each such jam, the tries to take it out and
+  // insert it again, the jams that ended with the mouth clear, and those that stopped the run.
+  int jams = 0;
+  int jam_tries = 0;
+  int jams_recovered = 0;
+  int jams_unrecovered = 0;
+  std::vector<std::string> jam_outcomes;  // one line per jam: what was tried, how it ended
   bool fusion = false;                   // perception.fusion: detections refined with the image
   perception::FusionStats fusion_stats;  // over all scans, when fusion is on
   int robot_faults = 0;                  // robot faults other than a pellet lost in transit

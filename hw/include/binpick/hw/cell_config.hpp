@@ -45,6 +45,20 @@ struct RobotSpeeds {
   double approach_m = 0.05;            // m, pick approach distance above the grasp
 };
 
+/// The arm as built: what a real KR 5 differs from its drawings by, which its controller's
+/// kinematics (and so every pose it reports) do not know. Only the twin reads it, from the
+/// configuration it is built from (`--twin-truth`, scenes/cell-as-built.yaml); a controller's
+/// configuration has none (`binpick config check` says so).
+struct RobotAsBuilt {
+  Pose X_BaseRealBase = Pose::Identity();  // the arm's real base in the base frame the cell uses
+  std::array<double, kNumJoints> joint_offsets_rad{};  // the physical angle minus the reported one
+  // Added to each joint's origin (the MJCF body of link_i), in its parent's frame, m: the link
+  // lengths and offsets as machined.
+  std::array<Eigen::Vector3d, kNumJoints> joint_origin_errors_m{
+      Eigen::Vector3d::Zero(), Eigen::Vector3d::Zero(), Eigen::Vector3d::Zero(),
+      Eigen::Vector3d::Zero(), Eigen::Vector3d::Zero(), Eigen::Vector3d::Zero()};
+};
+
 struct RobotConfig {
   RobotBackend backend = RobotBackend::kTwin;
   Joints home = JointsFromDegrees({0, -90, 90, 0, 90, 0});  // rad
@@ -52,6 +66,7 @@ struct RobotConfig {
   RobotSpeeds speeds;
   KukaLinkConfig kuka;
   std::chrono::milliseconds pose_history{30000};  // how long published poses are kept
+  std::optional<RobotAsBuilt> as_built;           // the twin's arm as built; none: as drawn
 };
 
 /// Pinhole intrinsics with OpenCV's distortion model (k1 k2 p1 p2 k3).

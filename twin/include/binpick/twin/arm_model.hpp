@@ -6,6 +6,7 @@
 #include <memory>
 #include <string>
 
+#include <binpick/hw/cell_config.hpp>
 #include <binpick/hw/kr5.hpp>
 #include <binpick/hw/pose.hpp>
 
@@ -21,11 +22,15 @@ class ArmModel {
   /// Loads the MJCF file. Throws binpick::Error with MuJoCo's message and the file name when it
   /// cannot be loaded or lacks a part named above.
   explicit ArmModel(const std::filesystem::path& mjcf);
+  /// The arm of that file as built: with a real arm's errors (hw::RobotAsBuilt), which its
+  /// joint values do not show.
+  ArmModel(const std::filesystem::path& mjcf, const hw::RobotAsBuilt& as_built);
   ~ArmModel();
   ArmModel(ArmModel&&) noexcept;
   ArmModel& operator=(ArmModel&&) noexcept;
 
-  /// X_BaseFlange for the joint values, by MuJoCo's forward kinematics.
+  /// X_BaseFlange for the joint values, by MuJoCo's forward kinematics, in the frame of the model's
+  /// world: the cell's base frame, where an arm as built has its real base.
   hw::Pose FlangePose(const hw::Joints& q);
 
   /// The joint ranges and the speeds of JointLimits::Kr5Arc() (MJCF holds no speed limits).
@@ -38,6 +43,8 @@ class ArmModel {
   static std::filesystem::path DefaultModelPath();
 
  private:
+  void Find(const std::filesystem::path& mjcf);  // the base, flange and joints by name
+
   struct Impl;
   std::unique_ptr<Impl> impl_;
 };

@@ -96,6 +96,8 @@ class LaserProfiler {
   double offset_m_;
 };
 
+class ArmModel;
+
 class SimulatedScanner final : public hw::ProfileScanner {
  public:
   /// Samples `world` while the arm moves (it registers as the arm's cycle observer, and
@@ -135,8 +137,11 @@ class SimulatedScanner final : public hw::ProfileScanner {
   hw::Pose X_TcpScanner_;
   hw::Pose X_FlangeScanner_;
   std::mt19937_64 rng_;
+  // The arm as built (config.robot.as_built): where the scanner really is for the joint values
+  // the robot reports; without one, the reported pose is the true one.
+  std::unique_ptr<ArmModel> true_arm_;
 
-  // rng_ and profiler_ are used on the arm's thread only. What follows is shared
+  // rng_, profiler_ and true_arm_ are used on the arm's thread only. What follows is shared
   // with the consumer: guarded.
   mutable std::mutex mutex_;
   std::condition_variable arrived_;
