@@ -57,7 +57,7 @@ int Plan(CliContext& ctx, const PlanArgs& a) {
   s.kind = a.kind;
   std::tie(s.first_seed, s.last_seed) = ParseSeeds(a.seeds);
   s.pellets = a.pellets;
-  for (const std::string& size : a.sizes) s.sizes_mm.push_back(ParseSize(size));
+  for (const std::string& size : a.sizes) s.sizes_mm.push_back(ParseSizeSpec(size));
   s.layers = a.layers;
   s.scenes = a.scenes;
   s.configs = a.configs;
@@ -79,16 +79,22 @@ int Plan(CliContext& ctx, const PlanArgs& a) {
   return kExitOk;
 }
 
-// The job's configuration: the campaign's, or a copy with the job's pellet (and a tube bore that
-// keeps the configuration's clearance over the diameter).
+// The job's configuration: the campaign's, or a copy with the job's pellet, a tube bore that
+// keeps the configuration's clearance over the diameter (or the job's own), and a cup no wider
+// than the pellet less 3 mm (a site fits a smaller cup for a smaller pellet: an end face must
+// have room round the cup's lip to seal).
 std::string JobConfig(const CampaignJob& job, const std::string& source, const char* name) {
   if (!job.OwnSize()) return source;
   const hw::CellConfig cfg = hw::LoadCellConfig(source);
-  const double clearance_mm = (cfg.tube.inner_diameter_m - cfg.pellet.diameter_m) * 1e3;
+  const double clearance_mm = job.bore_clearance_mm > 0
+                                  ? job.bore_clearance_mm
+                                  : (cfg.tube.inner_diameter_m - cfg.pellet.diameter_m) * 1e3;
+  const double cup_mm = std::min(cfg.gripper.cup_diameter_m * 1e3, job.diameter_mm - 3.0);
   std::string text = hw::ReadRegularFile(source, 1u << 20);
   text = SetYamlValue(text, "pellet.diameter_mm", FormatNumber(job.diameter_mm));
   text = SetYamlValue(text, "pellet.length_mm", FormatNumber(job.length_mm));
   text = SetYamlValue(text, "tube.inner_diameter_mm", FormatNumber(job.diameter_mm + clearance_mm));
+  text = SetYamlValue(text, "gripper.cup_diameter_mm", FormatNumber(cup_mm));
   const std::filesystem::path file = job.folder / name;
   hw::WriteFileWhole(file, text);
   hw::LoadCellConfig(file.string());  // what the job runs with is a valid configuration
@@ -259,7 +265,9 @@ void AddCampaignCommands(CLI::App& app, CliContext& ctx) {
       ->capture_default_str();
   plan->add_option("--size", p->sizes,
                    "pellet sizes DIAMETERxLENGTH in mm, e.g. 12x14 10x12 (each a variant; the "
-                   "tube keeps the configuration's clearance); default the configuration's")
+                   "tube keeps the configuration's clearance, or DxL+C: the bore C mm over the "
+                   "diameter; the cup at most the diameter less 3 mm); default the "
+                   "configuration's")
       ->expected(0, 100);
   plan->add_option("--layers", p->layers, "levels the pellets fall from (1 to 3)")
       ->check(CLI::Range(1, 3))

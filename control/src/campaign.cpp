@@ -1,6 +1,7 @@
 #include "campaign.hpp"
 
 #include <algorithm>
+#include <tuple>
 #include <array>
 #include <cmath>
 #include <cstdio>
@@ -45,6 +46,7 @@ std::string Percent(double fraction) { return Fixed(100.0 * fraction, 1); }
 std::string CampaignJob::Id() const {
   std::string id = kind + "-" + std::filesystem::path(config).stem().string() + "-";
   id += OwnSize() ? "d" + Mm(diameter_mm) + "x" + Mm(length_mm) : std::string("dcfg");
+  if (bore_clearance_mm > 0) id += "c" + Mm(bore_clearance_mm);
   id += "-p" + std::to_string(pellets) + "-l" + std::to_string(layers);
   if (kind == "eval-perception") id += "-n" + std::to_string(scenes);
   return id + "-s" + std::to_string(seed);
@@ -53,6 +55,7 @@ std::string CampaignJob::Id() const {
 std::string CampaignJob::Variant() const {
   std::string v = kind + ", ";
   v += OwnSize() ? Mm(diameter_mm) + " x " + Mm(length_mm) + " mm" : std::string("config's size");
+  if (bore_clearance_mm > 0) v += ", bore +" + Mm(bore_clearance_mm) + " mm";
   v += ", " + std::to_string(pellets) + " pellets, " + std::to_string(layers) + " layers";
   if (kind == "eval-perception") v += ", " + std::to_string(scenes) + " scenes";
   v += ", " + std::filesystem::path(config).filename().string();
@@ -72,6 +75,19 @@ std::pair<double, double> ParseSize(const std::string& text) {
   return {d, l};
 }
 
+CampaignSpec::Size ParseSizeSpec(const std::string& text) {
+  const std::size_t plus = text.find('+');
+  CampaignSpec::Size size;
+  std::tie(size.diameter_mm, size.length_mm) = ParseSize(text.substr(0, plus));
+  if (plus != std::string::npos) {
+    size.bore_clearance_mm = OrThrow(ParseReal(text.substr(plus + 1)),
+                                     "pellet size '" + text + "': the bore's clearance");
+    if (!(size.bore_clearance_mm >= 0.2 && size.bore_clearance_mm <= 5))
+      throw Error("pellet size '" + text + "': the bore's clearance 0.2 to 5 mm");
+  }
+  return size;
+}
+
 std::vector<CampaignJob> PlanCampaign(const CampaignSpec& s) {
   if (s.kind != "clear" && s.kind != "eval-perception")
     throw Error("campaign: kind '" + s.kind + "': clear or eval-perception");
@@ -80,8 +96,8 @@ std::vector<CampaignJob> PlanCampaign(const CampaignSpec& s) {
     throw Error("campaign: seeds above " + std::to_string(INT64_MAX));
   if (s.last_seed - s.first_seed >= 100000) throw Error("campaign: more than 100000 seeds");
   if (s.pellets.empty()) throw Error("campaign: no pellet count");
-  std::vector<std::pair<double, double>> sizes = s.sizes_mm;
-  if (sizes.empty()) sizes.push_back({0.0, 0.0});
+  std::vector<CampaignSpec::Size> sizes = s.sizes_mm;
+  if (sizes.empty()) sizes.push_back({});
   if (s.configs.empty()) throw Error("campaign: no configuration");
   std::set<std::string> stems;
   for (const std::string& c : s.configs)
@@ -96,7 +112,7 @@ std::vector<CampaignJob> PlanCampaign(const CampaignSpec& s) {
   std::set<std::string> ids;
   for (const std::string& config_file : s.configs) {
     const std::string config = std::filesystem::absolute(config_file).lexically_normal().string();
-    for (const auto& [d, l] : sizes) {
+    for (const CampaignSpec::Size& size : sizes) {
       for (const int n : s.pellets) {
         for (std::uint64_t seed = s.first_seed; seed <= s.last_seed; ++seed) {
           CampaignJob j;
@@ -106,8 +122,9 @@ std::vector<CampaignJob> PlanCampaign(const CampaignSpec& s) {
           j.pellets = n;
           j.layers = s.layers;
           j.scenes = s.scenes;
-          j.diameter_mm = d;
-          j.length_mm = l;
+          j.diameter_mm = size.diameter_mm;
+          j.length_mm = size.length_mm;
+          j.bore_clearance_mm = size.bore_clearance_mm;
           j.config = config;
           j.twin_truth = truth;
           j.folder = results / j.Id();
@@ -132,6 +149,7 @@ std::string JobLine(const CampaignJob& j) {
                          {"scenes", j.scenes},
                          {"pellet_diameter_mm", j.diameter_mm},
                          {"pellet_length_mm", j.length_mm},
+                         {"bore_clearance_mm", j.bore_clearance_mm},
                          {"config", j.config},
                          {"twin_truth", j.twin_truth},
                          {"folder", j.folder.string()}};
@@ -166,6 +184,10 @@ std::vector<CampaignJob> ParseManifest(const std::string& text, const std::strin
     job.length_mm = JsonReal(j, "pellet_length_mm", 0, 80, where);
     if ((job.diameter_mm > 0) != (job.length_mm > 0))
       throw Error(where + ": pellet_diameter_mm and pellet_length_mm: both 0 or both a size");
+    if (j.contains("bore_clearance_mm"))
+      job.bore_clearance_mm = JsonReal(j, "bore_clearance_mm", 0, 5, where);
+    if (job.bore_clearance_mm > 0 && !(job.diameter_mm > 0))
+      throw Error(where + ": bore_clearance_mm needs the job's own pellet size");
     job.config = Text(j, "config", where);
     job.twin_truth = Text(j, "twin_truth", where);
     job.folder = Text(j, "folder", where);

@@ -32,6 +32,7 @@ struct CampaignJob {
   int scenes = 1;            // eval-perception: scenes from the seed on
   double diameter_mm = 0.0;  // 0: the configuration's pellet
   double length_mm = 0.0;
+  double bore_clearance_mm = 0.0;  // the tube's bore over the diameter; 0: the configuration's
   std::string config;            // the cell configuration (an absolute path)
   std::string twin_truth;        // the twin as built ("" : the configuration itself)
   std::filesystem::path folder;  // the job's own, under the campaign's results
@@ -49,7 +50,12 @@ struct CampaignSpec {
   std::uint64_t first_seed = 1;
   std::uint64_t last_seed = 1;
   std::vector<int> pellets{5};
-  std::vector<std::pair<double, double>> sizes_mm;  // diameter x length; empty: the config's
+  struct Size {
+    double diameter_mm = 0.0;
+    double length_mm = 0.0;
+    double bore_clearance_mm = 0.0;  // 0: the configuration's
+  };
+  std::vector<Size> sizes_mm;  // empty: the config's
   int layers = 1;
   int scenes = 1;
   std::vector<std::string> configs;  // each a variant (calibrations, cells); file stems unique
@@ -75,6 +81,9 @@ std::vector<CampaignJob> ParseManifest(const std::string& text, const std::strin
 std::vector<CampaignJob> ReadManifest(const std::filesystem::path& file);
 /// "12x14" or "12.5x14" (mm) as diameter and length; throws binpick::Error.
 std::pair<double, double> ParseSize(const std::string& text);
+/// A size as ParseSize reads it, or "8x10+0.5": with the tube's bore 0.5 mm over the diameter
+/// (0.2 to 5 mm); throws binpick::Error.
+CampaignSpec::Size ParseSizeSpec(const std::string& text);
 
 /// A job's result.json as the merge reads it (a null json when there is none or it does not
 /// parse: the job is then missing).

@@ -124,9 +124,9 @@ struct CellController::Impl {
   ClearOptions options;
   ClearObserver observer;
   GraspPlanner planner;
-  // Grasps on a pellet stuck in the tube's mouth: the mouth's region as its boat, and the tube
-  // only as far as the laser sees its rim (the planner's solid post would hold the pellet's lower
-  // end inside it). Made once the mouth is located.
+  // Grasps on a pellet stuck in the tube's mouth: the tube only as far as the laser sees its rim
+  // (the planner's solid post would hold the pellet's lower end inside it). Made once the mouth
+  // is located.
   std::optional<GraspPlanner> mouth_planner;
   ClearReport report;
   std::atomic<bool> stop_requested{false};
@@ -306,7 +306,6 @@ struct CellController::Impl {
     planner.SetTubeMouth(mouth);
     {
       hw::CellConfig around = cfg;
-      around.boat = MouthRegion(cfg, mouth);
       around.tube.X_BaseTube.translation().z() -= 100.0;  // out of the way, far below the floor
       mouth_planner.emplace(around, options.grasp);
       mouth_planner->SetTubeView(X_BaseTcp_tube_view);
@@ -339,7 +338,9 @@ struct CellController::Impl {
     std::string problem;
     perception::ImageChange change;
     if (!m.found) {
+      // Where it was found before, from the same pose: most likely something covers it.
       problem = "the tube's mouth is no longer found: " + m.why_not;
+      if (stuck) *stuck = true;
     } else if ((m.centre_Base - mouth).head<2>().norm() > 0.001) {
       problem = "the tube's mouth moved by " +
                 std::to_string((m.centre_Base - mouth).head<2>().norm() * 1e3) + " mm";
@@ -594,7 +595,13 @@ struct CellController::Impl {
       ++report.jam_tries;
       std::string why;
       bool lost = false;
-      if (std::optional<event::Fault> f = TryUnjam(&why, &lost)) {
+      std::optional<event::Fault> failed;
+      try {
+        failed = TryUnjam(&why, &lost);
+      } catch (const std::exception& e) {  // a device that failed: the run cannot go on
+        failed = event::Fault{std::string("clearing the jam: ") + e.what()};
+      }
+      if (std::optional<event::Fault> f = failed) {
         report.jam_outcomes.push_back("jam " + std::to_string(report.jams) + ": try " +
                                       std::to_string(t) + " ended the run: " + f->why);
         ++report.jams_unrecovered;

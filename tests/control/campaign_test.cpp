@@ -112,6 +112,34 @@ TEST(Campaign, SizesAreDiameterByLengthInMillimetres) {
   EXPECT_THROW(ParseSize("0.5x14"), Error);
 }
 
+TEST(Campaign, ASizeMayGiveTheTubesBoreClearanceAndThenItIsPartOfTheJob) {
+  const CampaignSpec::Size plain = ParseSizeSpec("16x20");
+  EXPECT_EQ(plain.diameter_mm, 16.0);
+  EXPECT_EQ(plain.length_mm, 20.0);
+  EXPECT_EQ(plain.bore_clearance_mm, 0.0);
+  const CampaignSpec::Size tight = ParseSizeSpec("8x10+0.5");
+  EXPECT_EQ(tight.diameter_mm, 8.0);
+  EXPECT_EQ(tight.length_mm, 10.0);
+  EXPECT_EQ(tight.bore_clearance_mm, 0.5);
+  EXPECT_THROW(ParseSizeSpec("8x10+0.1"), Error);  // below 0.2 mm
+  EXPECT_THROW(ParseSizeSpec("8x10+"), Error);
+  EXPECT_THROW(ParseSizeSpec("8x10+x"), Error);
+  CampaignSpec s = Spec();
+  s.sizes_mm = {ParseSizeSpec("8x10+0.5"), ParseSizeSpec("8x10+1.5")};
+  const std::vector<CampaignJob> jobs = PlanCampaign(s);
+  ASSERT_EQ(jobs.size(), 12u);
+  EXPECT_NE(jobs[0].Id().find("d8x10c0.5-"), std::string::npos) << jobs[0].Id();
+  EXPECT_NE(jobs[6].Id().find("d8x10c1.5-"), std::string::npos) << jobs[6].Id();
+  EXPECT_NE(jobs[0].Variant(), jobs[6].Variant());
+  // Through the manifest and back.
+  std::string text;
+  for (const CampaignJob& j : jobs) text += JobLine(j) + "\n";
+  const std::vector<CampaignJob> read = ParseManifest(text, "m.jsonl");
+  ASSERT_EQ(read.size(), jobs.size());
+  EXPECT_EQ(read[6].bore_clearance_mm, 1.5);
+  EXPECT_EQ(read[6].Id(), jobs[6].Id());
+}
+
 TEST(Campaign, WilsonsIntervalHasItsKnownValues) {
   EXPECT_EQ(Wilson95(0, 0), std::make_pair(0.0, 1.0));
   const auto [lo10, hi10] = Wilson95(10, 10);

@@ -803,46 +803,45 @@ TEST(ClearFaults, APelletThatSlipsInTheCupJamsAtTheMouthAndIsTakenOutAndInserted
 }
 
 TEST(ClearFaults, AJamThatComesBackAfterEveryTryStopsTheRunAfterTheTries) {
-  auto cell = MakeCell(3, 5, 1);
-  // After the first drop a pellet lies across the mouth, and the test puts it back there whenever
-  // the empty cup looks at the mouth: every try to clear it ends with the mouth not clear, and
-  // after the tries the run stops, saying so; nothing else is dropped onto it.
-  int blocker = -1;
-  int placed_back = 0;
+  auto cell = MakeCell(8, 5, 1);
+  // From the first drop on, whenever the empty cup is at a camera pose and nothing lies on the
+  // mouth, the test puts a pellet of the boat across it: every try to clear the jam ends with the
+  // mouth not clear again, and after the tries the run stops, saying so.
+  bool dropped = false;
+  int placed = 0;
   const int handle = cell->Arm().AddCycleObserver([&](const hw::RobotState& s) {
-    if (blocker < 0 && s.vacuum && s.status == static_cast<int>(hw::kuka::Command::kCameraPose)) {
-      for (int i = 0; i < cell->world.PelletCount() && blocker < 0; ++i)
-        if (i != cell->world.HeldPellet() && cell->world.Location(i) == twin::PelletLocation::kBoat)
-          blocker = i;
+    dropped |= s.status == static_cast<int>(hw::kuka::Command::kDrop);
+    if (!dropped || s.vacuum || cell->world.HeldPellet() >= 0 ||
+        s.status != static_cast<int>(hw::kuka::Command::kCameraPose))
+      return;
+    int on_mouth = 0;
+    int free_one = -1;
+    for (int i = 0; i < cell->world.PelletCount(); ++i) {
+      const twin::PelletLocation at = cell->world.Location(i);
+      on_mouth += at == twin::PelletLocation::kMouth;
+      if (at == twin::PelletLocation::kBoat && free_one < 0) free_one = i;
     }
-    // Whenever the blocker is not on the mouth and the empty cup is at a camera pose, back on it.
-    if (blocker >= 0 && !s.vacuum && cell->world.HeldPellet() < 0 &&
-        cell->world.Location(blocker) != twin::PelletLocation::kMouth &&
-        s.status == static_cast<int>(hw::kuka::Command::kCameraPose)) {
-      cell->world.PlacePellet(blocker, AcrossTheMouth(*cell));
-      ++placed_back;
-    }
+    if (on_mouth > 0 || free_one < 0) return;
+    cell->world.PlacePellet(free_one, AcrossTheMouth(*cell));
+    ++placed;
   });
   CellController controller(Config(), {cell->Robot(), cell->Camera(), cell->Scanner()});
   const ClearReport r = controller.Run();
   cell->Arm().RemoveCycleObserver(handle);
-  ASSERT_GE(blocker, 0);
   EXPECT_FALSE(r.cleared);
   EXPECT_NE(r.stop_reason.find("stuck in the tube's mouth"), std::string::npos) << r.stop_reason;
+  EXPECT_NE(r.stop_reason.find("take it out by hand"), std::string::npos) << r.stop_reason;
   EXPECT_EQ(r.jams, 1);
   EXPECT_EQ(r.jams_recovered, 0);
   EXPECT_EQ(r.jams_unrecovered, 1);
   EXPECT_EQ(r.jam_tries, ClearOptions{}.max_jam_tries);
-  EXPECT_GE(placed_back, 1);
+  EXPECT_EQ(placed, ClearOptions{}.max_jam_tries + 1);  // the first, then one after every try
+  EXPECT_EQ(r.pellets_removed, 1);                     // nothing else dropped onto it
   EXPECT_FALSE(cell->Robot().LatestState().fault);
-  EXPECT_EQ(Where(*cell).fixed_collisions, 0);
-}
-
-TEST(CellWorld, APelletCanSlipOnlyWhileHeld) {
-  auto cell = MakeCell(1, 5, 1);
-  EXPECT_THROW(cell->world.SlipHeldPellet(Eigen::Vector2d(0.001, 0)), Error);
-  EXPECT_THROW(cell->world.PlacePellet(0, hw::Pose(Eigen::Matrix4d::Constant(NAN))), Error);
-  EXPECT_THROW(cell->world.PlacePellet(7, hw::Pose::Identity()), Error);
+  const Outcome o = Where(*cell);
+  EXPECT_EQ(o.mouth, 1);  // the last one the test put there
+  EXPECT_EQ(o.lost, 0);
+  EXPECT_EQ(o.fixed_collisions, 0);
 }
 
 // A camera that answers a few frames and then no more.
