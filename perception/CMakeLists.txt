@@ -9,6 +9,7 @@ add_library(binpick_perception
   src/pellet_fits.cpp
   src/fusion.cpp
   src/image.cpp
+  src/tube_rim.cpp
 )
 add_library(binpick::perception ALIAS binpick_perception)
 target_include_directories(binpick_perception

@@ -23,6 +23,8 @@
 #include <binpick/perception/detect.hpp>
 #include <binpick/perception/fusion.hpp>
 #include <binpick/perception/image.hpp>
+#include <binpick/hw/kr5.hpp>
+#include <binpick/twin/arm_model.hpp>
 #include <binpick/twin/cell_world.hpp>
 
 #include "clear_output.hpp"
@@ -47,6 +49,27 @@ struct EvalOptions : PileArgs {
   std::optional<bool> fusion;  // --fusion/--no-fusion; else the configuration's perception.fusion
 };
 
+// The arm as built is off where its controller says it is, by a transform that changes slowly over
+// the workspace (its absolute error): X_true = D * X_reported, D for the configuration at
+// X_BaseTcp. What the sensors measure in the robot's frame is the world through D's inverse where
+// they measured, and what a pick reaches is the robot's frame through D where it picks; both near
+// the boat, so the pellets' truth is compared in the arm's frame there: D's inverse at the cup 20
+// mm above the boat's floor centre, tool as at the camera home pose (the identity without an arm
+// as built). The error against the real base alone goes into the report too.
+hw::Pose ArmErrorAtTheBoat(const hw::CellConfig& truth) {
+  if (!truth.robot.as_built) return hw::Pose::Identity();
+  const hw::Kr5Kinematics kr5(truth.calibration.X_FlangeTcp);
+  const hw::Pose X = hw::MakePose(truth.boat.X_BaseBoat * Eigen::Vector3d(0, 0, 0.02),
+                                  truth.robot.X_BaseTcp_camera_home.linear());
+  const hw::IkResult ik = kr5.Inverse(X, truth.robot.home);
+  if (!ik.Reachable() || !ik.nearest) {
+    throw Error("eval-perception: the arm as built cannot be compared at the boat: " + ik.reason);
+  }
+  const hw::Joints q = ik.solutions[*ik.nearest].q;
+  twin::ArmModel arm(twin::ArmModel::DefaultModelPath(), *truth.robot.as_built);
+  return arm.FlangePose(q) * kr5.ForwardFlange(q).inverse();
+}
+
 int EvalPerception(CliContext& ctx, const EvalOptions& o) {
   const hw::CellConfig cfg = hw::LoadCellConfig(o.config);
   // The twin as built (its sensors where the truth has them); perception uses cfg.
@@ -55,6 +78,8 @@ int EvalPerception(CliContext& ctx, const EvalOptions& o) {
   hw::OutputSet outputs(o.out, {"eval_perception.json"});  // the old one goes first
   const std::filesystem::path out = outputs.Folder();
   const double diameter = cfg.pellet.diameter_m;
+  const hw::Pose D = ArmErrorAtTheBoat(truth_cfg);
+  const hw::Pose D_inverse = D.inverse();
   Score without;  // the scan alone
   Score with;     // fused with the image
   perception::FusionStats fusion_total;
@@ -89,12 +114,9 @@ int EvalPerception(CliContext& ctx, const EvalOptions& o) {
         std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - fuse0)
             .count());
     perception::AddFusionStats(fusion_total, fs);
-    // In the frame the robot's own poses are in: an arm as built stands on its real base.
+    // In the arm's frame at the boat (ArmErrorAtTheBoat).
     std::vector<twin::PelletTruth> truth = world.Truth();
-    if (truth_cfg.robot.as_built) {
-      const hw::Pose X_RealBaseBase = truth_cfg.robot.as_built->X_BaseRealBase.inverse();
-      for (twin::PelletTruth& t : truth) t.X_BasePellet = X_RealBaseBase * t.X_BasePellet;
-    }
+    for (twin::PelletTruth& t : truth) t.X_BasePellet = D_inverse * t.X_BasePellet;
     nlohmann::json scene_without = ScoreScene(r.detections, truth, diameter, without);
     nlohmann::json scene_with = ScoreScene(fused.detections, truth, diameter, with);
     nlohmann::json& main = fusion ? scene_with : scene_without;
@@ -123,6 +145,11 @@ int EvalPerception(CliContext& ctx, const EvalOptions& o) {
       {"layers", o.layers},
       {"config", cfg.source.string()},
       {"twin_truth", truth_cfg.source.string()},
+      {"arm_error_at_the_boat",
+       {{"position_mm", D.translation().norm() * 1e3},
+        {"angle_deg", hw::RadToDeg(Eigen::AngleAxisd(D.linear()).angle())},
+        {"note", "the truth is compared in the arm's frame at the boat: the arm as built's "
+                 "absolute error there taken out (0 without robot.as_built)"}}},
       {"fusion", fusion},
       {"latency_ms",
        {{"median", Percentile(latencies_ms, 0.5)}, {"p95", Percentile(latencies_ms, 0.95)}}},
@@ -140,13 +167,22 @@ int EvalPerception(CliContext& ctx, const EvalOptions& o) {
   report.update(ScoreJson(s));
   WriteText(outputs.Stage("eval_perception.json"), report.dump(2) + "\n");
   outputs.Commit();
-  char table[900];
+  if (truth_cfg.robot.as_built) {
+    char arm[200];
+    std::snprintf(arm, sizeof arm,
+                  "the arm as built is %.3f mm and %.4f deg off at the boat; the truth is "
+                  "compared in its frame there\n",
+                  D.translation().norm() * 1e3,
+                  hw::RadToDeg(Eigen::AngleAxisd(D.linear()).angle()));
+    ctx.out << arm;
+  }
+  char table[1000];
   std::snprintf(table, sizeof table,
                 "perception over %d scenes (seeds %llu..%llu, %d-%d pellets, %d layers), fusion "
                 "%s:\n"
                 "  recall               %6.1f %%   (%d of %d half-visible pellets)\n"
                 "  precision            %6.1f %%   (%d of %d detections)\n"
-                "  position error       median %.3f mm, p95 %.3f mm\n"
+                "  position error       median %.3f mm, p95 %.3f mm (bias X %.3f Y %.3f Z %.3f mm)\n"
                 "  axis error           median %.2f deg, p95 %.2f deg\n"
                 "  class accuracy       %6.1f %%\n"
                 "  latency              median %.1f ms, p95 %.1f ms (fusion: median %.1f ms)\n",
@@ -155,6 +191,7 @@ int EvalPerception(CliContext& ctx, const EvalOptions& o) {
                 o.min_pellets, o.max_pellets, o.layers, fusion ? "on" : "off", 100 * s.Recall(),
                 s.found, s.half_visible, 100 * s.Precision(), s.correct, s.detections,
                 Percentile(s.position_errors_mm, 0.5), Percentile(s.position_errors_mm, 0.95),
+                s.BiasMm().x(), s.BiasMm().y(), s.BiasMm().z(),
                 Percentile(s.axis_errors_deg, 0.5), Percentile(s.axis_errors_deg, 0.95),
                 100 * s.ClassAccuracy(), Percentile(latencies_ms, 0.5),
                 Percentile(latencies_ms, 0.95), Percentile(fusion_ms, 0.5));

@@ -13,6 +13,7 @@
 #include <binpick/control/boat_scan.hpp>
 #include <binpick/control/cell_controller.hpp>
 #include <binpick/hw/errors.hpp>
+#include <binpick/perception/tube_rim.hpp>
 
 namespace binpick::control {
 
@@ -155,12 +156,18 @@ struct CellController::Impl {
   int tube_reference_edges = 0;
   perception::CameraModel tube_camera;
   hw::Pose X_BaseTcp_tube_view = hw::Pose::Identity();
-  Eigen::Vector3d mouth = Eigen::Vector3d::Zero();
+  Eigen::Vector3d mouth = Eigen::Vector3d::Zero();         // where the drops aim
+  Eigen::Vector3d mouth_camera = Eigen::Vector3d::Zero();  // as the camera found it
   hw::CommandResult last_move;     // the last robot command's result
   bool pellet_on_cup = false;      // a pick began and its pellet has not left the cup since
   bool placement_pending = false;  // a pellet dropped, the mouth not yet seen clear since
   int scans_without_pick = 0;
   bool picked_since_scan = false;
+  // A pellet held by its side is dropped with the tool level, where an uncalibrated arm is off
+  // from where it was upright over the mouth for the laser (by a millimetre on a KR 5): the drops
+  // by a side aim this much off the mouth, learnt from the jams they cause (see LearnFromJam).
+  Eigen::Vector2d side_drop_correction = Eigen::Vector2d::Zero();
+  bool last_drop_by_side = false;
   std::atomic<double> start_s{0.0};  // read by the requests' log lines from other threads
   bool stopped_on_request = false;   // the run ended because a stop was asked for, not by a fault
 
@@ -302,12 +309,44 @@ struct CellController::Impl {
                           std::to_string(m.edge_points) + " of " + std::to_string(rays) +
                           " rays (something lies on it or sticks out of it); clear the tube"};
     }
+    mouth_camera = m.centre_Base;
     mouth = m.centre_Base;
+    // Then the laser over it, from near where the arm drops: the bore's edge in the arm's own
+    // frame there (an uncalibrated arm is off by a millimetre or two, and differently at the
+    // camera's view 200 mm above).
+    {
+      const double t0 = Now();
+      const BoatScan rim_scan = ScanBoat(dev.robot, dev.scanner, cfg,
+                                         PlanMouthScan(cfg, dev.scanner.Info(), mouth_camera),
+                                         options.command_timeout);
+      report.scan_s += Now() - t0;
+      const perception::TubeRim rim = perception::FitTubeRim(
+          rim_scan.cloud, mouth_camera, cfg.tube.inner_diameter_m / 2, 0.003);
+      char text[260];
+      if (rim.found) {
+        mouth = rim.centre_Base;
+        std::snprintf(text, sizeof text,
+                      "the laser puts the mouth at X %.2f Y %.2f Z %.2f mm, %.2f mm from the "
+                      "camera's (bore %.2f mm, edge on %d of %d rays, fit %.3f mm)",
+                      mouth.x() * 1e3, mouth.y() * 1e3, mouth.z() * 1e3,
+                      (mouth - mouth_camera).head<2>().norm() * 1e3, 2 * rim.radius_m * 1e3,
+                      rim.edge_points, rim.rays, rim.fit_rms_m * 1e3);
+        report.tube_laser_offset_m = (mouth - mouth_camera).head<2>().norm();
+      } else {
+        std::snprintf(text, sizeof text,
+                      "the laser did not find the bore's edge (%s): the drops aim at the "
+                      "camera's mouth",
+                      rim.why_not.c_str());
+      }
+      Log(text);
+    }
     planner.SetTubeMouth(mouth);
     {
       hw::CellConfig around = cfg;
       around.tube.X_BaseTube.translation().z() -= 100.0;  // out of the way, far below the floor
-      mouth_planner.emplace(around, options.grasp);
+      GraspOptions by_an_end = options.grasp;
+      by_an_end.end_face_first = true;  // inserted again with the tool upright (see there)
+      mouth_planner.emplace(around, by_an_end);
       mouth_planner->SetTubeView(X_BaseTcp_tube_view);
     }
     tube_reference = std::move(image);
@@ -341,9 +380,9 @@ struct CellController::Impl {
       // Where it was found before, from the same pose: most likely something covers it.
       problem = "the tube's mouth is no longer found: " + m.why_not;
       if (stuck) *stuck = true;
-    } else if ((m.centre_Base - mouth).head<2>().norm() > 0.001) {
+    } else if ((m.centre_Base - mouth_camera).head<2>().norm() > 0.001) {
       problem = "the tube's mouth moved by " +
-                std::to_string((m.centre_Base - mouth).head<2>().norm() * 1e3) + " mm";
+                std::to_string((m.centre_Base - mouth_camera).head<2>().norm() * 1e3) + " mm";
     } else if (m.edge_points < tube_reference_edges - 0.1 * perception::TubeSearchOptions{}.rays) {
       // Its whole rim as in the first view: a pellet on the mouth, or sticking out of it, hides
       // part of the bore's edge. (The intensities are not compared: the held pellet's shadow
@@ -558,7 +597,8 @@ struct CellController::Impl {
     if (!dev.robot.LatestState().vacuum) {
       return LostInTransit("the vacuum switch was off at the tube's view");
     }
-    const Result<DropPlan> drop = planner.PlanDrop(*grasp, mouth, dev.robot.LatestState().joints);
+    const Result<DropPlan> drop =
+        planner.PlanDrop(*grasp, DropAim(*grasp), dev.robot.LatestState().joints);
     if (!drop) {
       return event::Fault{"no drop pose into the tube for the held pellet: " + drop.Error() +
                           " (the pellet is still on the cup)"};
@@ -576,6 +616,40 @@ struct CellController::Impl {
     // before the next pick.
     if (std::optional<event::Fault> f = ConfirmDrop()) return *f;
     return event::Placed{};
+  }
+
+  static bool HeldBySide(const GraspPlan& g) {
+    return std::abs(g.X_TcpPellet.linear().col(2).z()) < std::cos(hw::DegToRad(45.0));
+  }
+
+  // Where a drop of this grasp aims its pellet's axis: the mouth, and for a side grip the
+  // correction learnt so far.
+  Eigen::Vector3d DropAim(const GraspPlan& g) {
+    last_drop_by_side = HeldBySide(g);
+    Eigen::Vector3d aim = mouth;
+    if (last_drop_by_side) aim.head<2>() += side_drop_correction;
+    return aim;
+  }
+
+  // A pellet dropped off the bore's axis lands with its lower end on the rim on that side and
+  // tips the other way: found stuck, its centre lies off the mouth opposite the drop's error. A
+  // jam after a side drop moves the side drops' aim a step towards where the stuck pellet lies
+  // (the laser sees both in one sweep), at most 2 mm from the mouth.
+  void LearnFromJam(const perception::Detection& stuck) {
+    if (!last_drop_by_side) return;
+    const Eigen::Vector2d off = stuck.centre_Base.head<2>() - mouth.head<2>();
+    if (off.norm() < 0.0005) return;
+    constexpr double kStep = 0.0004;
+    side_drop_correction += kStep * off.normalized();
+    if (side_drop_correction.norm() > 0.002)
+      side_drop_correction *= 0.002 / side_drop_correction.norm();
+    report.side_drop_correction_m = side_drop_correction;
+    char text[160];
+    std::snprintf(text, sizeof text,
+                  "the drops by a side now aim X %+.2f Y %+.2f mm off the mouth (learnt from the "
+                  "stuck pellet %.1f mm from it)",
+                  side_drop_correction.x() * 1e3, side_drop_correction.y() * 1e3, off.norm() * 1e3);
+    Log(text);
   }
 
   // After a drop, from the tube's view: the mouth clear confirms the placement; a pellet stuck in
@@ -657,6 +731,7 @@ struct CellController::Impl {
       *why = "the laser found no pellet at the mouth (" + found.empty_reason + ")";
       return std::nullopt;
     }
+    LearnFromJam(found.detections.front());
     mouth_planner->SetScene(scan.cloud);
     const hw::Joints q_now = dev.robot.LatestState().joints;
     std::optional<GraspPlan> plan_on;
@@ -695,7 +770,7 @@ struct CellController::Impl {
       *why = std::string(seen) + ": no vacuum after the pick";
       return std::nullopt;
     }
-    const Result<DropPlan> drop = planner.PlanDrop(*plan_on, mouth, r.state.joints);
+    const Result<DropPlan> drop = planner.PlanDrop(*plan_on, DropAim(*plan_on), r.state.joints);
     if (!drop) {
       return event::Fault{"no drop pose into the tube for the pellet taken out of its mouth: " +
                           drop.Error() + " (the pellet is on the cup)"};

@@ -62,6 +62,7 @@ nlohmann::json ScoreScene(const std::vector<perception::Detection>& detections,
     claimed[static_cast<std::size_t>(best)] = true;
     const double axis_deg = AxisErrorDeg(d.axis_Base, t.X_BasePellet.linear().col(2));
     ++score.associated;
+    score.bias_sum_mm += (d.centre_Base - t.X_BasePellet.translation()) * 1e3;
     score.position_errors_mm.push_back(best_m * 1e3);
     score.axis_errors_deg.push_back(axis_deg);
     ClassScore& cs = score.by_class[static_cast<std::size_t>(t.pellet_class)];
@@ -152,6 +153,7 @@ nlohmann::json ScoreJson(const Score& s) {
           {"axis_error_deg",
            {{"median", Percentile(s.axis_errors_deg, 0.5)},
             {"p95", Percentile(s.axis_errors_deg, 0.95)}}},
+          {"position_bias_mm", {s.BiasMm().x(), s.BiasMm().y(), s.BiasMm().z()}},
           {"class_accuracy", s.ClassAccuracy()},
           {"by_class", classes}};
 }

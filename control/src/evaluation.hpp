@@ -33,12 +33,18 @@ struct Score {
   int associated = 0;
   std::vector<double> position_errors_mm;
   std::vector<double> axis_errors_deg;
+  // The mean of (detected - true) centre over the associated detections, mm: a bias of the
+  // sensors' calibration shows here, scatter does not.
+  Eigen::Vector3d bias_sum_mm = Eigen::Vector3d::Zero();
   std::array<ClassScore, 3> by_class;  // indexed by hw::PelletPosture
   ClassScore partly_seen;              // detections whose patch covers under kPartlySeen
 
   double Recall() const { return half_visible ? double(found) / half_visible : 0.0; }
   double Precision() const { return detections ? double(correct) / detections : 0.0; }
   double ClassAccuracy() const { return associated ? double(class_right) / associated : 0.0; }
+  Eigen::Vector3d BiasMm() const {
+    return associated ? Eigen::Vector3d(bias_sum_mm / associated) : Eigen::Vector3d::Zero();
+  }
 };
 
 // A patch covering less than this of its surface is partly seen: where the image has most to add.

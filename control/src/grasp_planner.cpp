@@ -475,6 +475,17 @@ Result<GraspPlan, GraspRejection> GraspPlanner::PlanGrasp(const perception::Dete
       surfaces.emplace_back(d.centre_Base + half * a_up, a_up);
     }
   }
+  if (o.end_face_first && !end_grip) {
+    // Both ends of a lying pellet (the upper one of a slanted), before any side.
+    const Eigen::Vector3d a_up = axis.z() >= 0 ? axis : -axis;
+    std::vector<std::pair<Eigen::Vector3d, Eigen::Vector3d>> ends{
+        {d.centre_Base + half * a_up, a_up}};
+    if (d.posture == perception::PelletPosture::kLying)
+      ends.emplace_back(d.centre_Base - half * a_up, -a_up);
+    for (auto& e : surfaces)
+      if (std::abs(e.second.dot(axis)) <= std::cos(hw::DegToRad(45.0))) ends.push_back(e);
+    surfaces = std::move(ends);
+  }
   if (!end_grip) {
     for (const double turn_deg : {15.0, -15.0, 30.0, -30.0}) {
       const Eigen::AngleAxisd turn(hw::DegToRad(turn_deg), axis);

@@ -152,6 +152,10 @@ struct ClearReport {
   double camera_s = 0.0;
   double total_s = 0.0;
   double tube_offset_m = 0.0;  // of the located mouth from the nominal, horizontal
+  double tube_laser_offset_m = 0.0;  // of the laser's mouth from the camera's, horizontal
+  /// Where the drops of pellets held by their side aim off the mouth (x, y in the base, m), learnt
+  /// from the jams they caused (zero when none did).
+  Eigen::Vector2d side_drop_correction_m = Eigen::Vector2d::Zero();
   Eigen::Vector3d tube_mouth_Base = Eigen::Vector3d::Zero();
   std::vector<std::string> log;  // one line per event of note
 };

@@ -30,6 +30,10 @@ struct GraspOptions {
   double cup_clearance_m = 0.0003;   // the cup from other pellets
   double path_step_m = 0.002;        // collision samples along straight moves
   double drop_clearance_m = 0.003;   // the pellet's lower end above the tube's mouth at release
+  /// A pellet's end faces before its side, whatever its posture: held by an end, it is dropped
+  /// with the tool upright, the arm as it was when the laser located the mouth (a side grip
+  /// drops it with the tool level, where an uncalibrated arm is off by another millimetre).
+  bool end_face_first = false;
   double scene_cell_m = 0.0015;      // the scanned scene's grid
 };
 
