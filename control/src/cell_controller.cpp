@@ -444,7 +444,7 @@ struct CellController::Impl {
     Log(line);
     if (empty.empty) {
       if (placement_pending) {
-        if (std::optional<event::Fault> f = CheckMouth()) return *f;
+        if (std::optional<event::Fault> f = ConfirmDrop()) return *f;
       }
       return event::BoatEmpty{};
     }
@@ -612,9 +612,9 @@ struct CellController::Impl {
     pellet_on_cup = false;
     ++report.pellets_removed;
     placement_pending = true;
-    // The mouth seen at once, the cup free: a pellet stuck in it is taken out and inserted again
-    // before the next pick.
-    if (std::optional<event::Fault> f = ConfirmDrop()) return *f;
+    // The mouth is seen again at the tube's view before the next drop (a pellet stuck in it found
+    // there has the pellet then on the cup put back first), or at the end: not at once, which
+    // would cost every pellet a move for what is rare.
     return event::Placed{};
   }
 
@@ -652,8 +652,8 @@ struct CellController::Impl {
     Log(text);
   }
 
-  // After a drop, from the tube's view: the mouth clear confirms the placement; a pellet stuck in
-  // it is a jam, dealt with by RecoverJam.
+  // After the last drop, from the tube's view, the cup free: the mouth clear confirms the
+  // placement; a pellet stuck in it is a jam, dealt with by RecoverJam.
   std::optional<event::Fault> ConfirmDrop() {
     bool stuck = false;
     std::optional<event::Fault> f = CheckMouth(&stuck);

@@ -179,6 +179,52 @@ colour: blue
   EXPECT_EQ(ProblemsOf(text), expected);
 }
 
+// robot.as_built: the twin's arm as built, in mm and deg; of a real arm's size, and only for the
+// twin.
+TEST(CellConfig, TheArmAsBuiltIsReadInSiUnitsAndCheckedForItsSizeAndBackend) {
+  std::string text = kMinimal;
+  const std::string block =
+      "  as_built:\n"
+      "    base: {xyz_mm: [0.6, -0.4, 0.3], abc_deg: [0.03, 0, 0]}\n"
+      "    joint_offsets_deg: [0.03, -0.04, 0.05, 0, 0, 0.1]\n"
+      "    joint_origin_errors_mm:\n"
+      "      A2: [-0.3, 0.2, 0.1]\n";
+  const std::size_t at = text.find("calibration:");
+  const CellConfig cfg = ParseCellConfig(text.substr(0, at) + block + text.substr(at), "t.yaml");
+  ASSERT_TRUE(cfg.robot.as_built.has_value());
+  const RobotAsBuilt& a = *cfg.robot.as_built;
+  EXPECT_NEAR(a.X_BaseRealBase.translation().x(), 0.6e-3, 1e-12);
+  EXPECT_NEAR(a.joint_offsets_rad[2], DegToRad(0.05), 1e-12);
+  EXPECT_NEAR(a.joint_offsets_rad[5], DegToRad(0.1), 1e-12);
+  EXPECT_NEAR(a.joint_origin_errors_m[1].x(), -0.3e-3, 1e-12);
+  EXPECT_EQ(a.joint_origin_errors_m[0], Eigen::Vector3d::Zero());
+  EXPECT_FALSE(ParseCellConfig(kMinimal, "t.yaml").robot.as_built.has_value());
+
+  // A real robot is as it is built.
+  std::string kuka = text.substr(0, at) + block + text.substr(at);
+  kuka.replace(kuka.find("robot:\n"), 7, "robot:\n  backend: kuka\n");
+  bool named = false;
+  for (const std::string& p : ProblemsOf(kuka)) named |= p.find("robot.as_built") != std::string::npos;
+  EXPECT_TRUE(named);
+  // Centimetres are a mistake in the file, not an arm; so is a degree at a joint.
+  const std::string far = "  as_built:\n    base: {xyz_mm: [30, 0, 0], abc_deg: [0, 0, 0]}\n";
+  std::vector<std::string> problems = ProblemsOf(text.substr(0, at) + far + text.substr(at));
+  ASSERT_EQ(problems.size(), 1u);
+  EXPECT_NE(problems[0].find("robot.as_built.base: the real base lies 30 mm"), std::string::npos)
+      << problems[0];
+  const std::string turned = "  as_built:\n    joint_offsets_deg: [0, 2, 0, 0, 0, 0]\n";
+  problems = ProblemsOf(text.substr(0, at) + turned + text.substr(at));
+  ASSERT_EQ(problems.size(), 1u);
+  EXPECT_NE(problems[0].find("robot.as_built.joint_offsets_deg[1]"), std::string::npos)
+      << problems[0];
+  const std::string long_link =
+      "  as_built:\n    joint_origin_errors_mm:\n      A3: [6, 0, 0]\n";
+  problems = ProblemsOf(text.substr(0, at) + long_link + text.substr(at));
+  ASSERT_EQ(problems.size(), 1u);
+  EXPECT_NE(problems[0].find("joint_origin_errors_mm.A3: an error of 6 mm"), std::string::npos)
+      << problems[0];
+}
+
 TEST(CellConfig, SafetyEnvelopeIsRequiredAndChecked) {
   std::string text = kMinimal;
   text = text.substr(0, text.find("safety:"));

@@ -114,6 +114,31 @@ TEST(ClearCommand, ClearsASeeded20PelletBoatWithNothingLostAndNoCollision) {
   std::filesystem::remove_all(out);
 }
 
+// The default test of the cell as it is at a site: the twin built as built (its arm's kinematic
+// errors, its sensors' mounts, lens and clock; scenes/cell-as-built.yaml), the controller with
+// only what calibration made of it (scenes/cell-as-built.calibrated.yaml, by ci/calibrate-twin).
+TEST(ClearCommand, ClearsABoatOnTheCalibratedAsBuiltTwin) {
+  const auto out = TempDir("as_built");
+  std::ostringstream stdout_text;
+  std::ostringstream stderr_text;
+  const int code = RunCli(
+      {"clear", "--config", BINPICK_SCENES_DIR "/cell-as-built.calibrated.yaml", "--twin-truth",
+       BINPICK_SCENES_DIR "/cell-as-built.yaml", "--pellets", "12", "--seed", "7", "--layers",
+       "2", "--report", out.string()},
+      stdout_text, stderr_text);
+  ASSERT_EQ(code, kExitOk) << stdout_text.str() << stderr_text.str();
+  std::ifstream in(out / "report.json");
+  const nlohmann::json r = nlohmann::json::parse(in);
+  EXPECT_TRUE(r["cleared"].get<bool>());
+  EXPECT_EQ(r["pellets_in_collector"].get<int>(), 12);
+  EXPECT_EQ(r["pellets_lost"].get<int>(), 0);
+  EXPECT_EQ(r["collisions"].get<int>(), 0);
+  EXPECT_EQ(r["jams"].get<int>(), r["jams_recovered"].get<int>());
+  // The laser's mouth is not the camera's on an arm as built (the nominal twin: the same).
+  EXPECT_GT(r["tube_laser_from_camera_mm"].get<double>(), 0.05);
+  std::filesystem::remove_all(out);
+}
+
 TEST(ClearCommand, ARunThatFailsLeavesNoneOfItsOutputsAndNoneOfAnEarlierRunsAndSaysSo) {
   const auto out = TempDir("failed");
   std::filesystem::create_directories(out);
@@ -738,8 +763,9 @@ TEST(ClearFaults, WithoutJamTriesABlockedMouthStopsTheRunAndPutsTheHeldPelletBac
   ASSERT_GE(blocker, 0);
   EXPECT_FALSE(r.cleared);
   EXPECT_NE(r.stop_reason.find("the tube's mouth"), std::string::npos) << r.stop_reason;
+  EXPECT_NE(r.stop_reason.find("after the last drop"), std::string::npos) << r.stop_reason;
   EXPECT_EQ(r.pellets_removed, 1);
-  EXPECT_EQ(r.placements_confirmed, 1);  // seen clear right after the first drop
+  EXPECT_EQ(r.placements_confirmed, 0);  // the first drop's mouth is seen blocked
   EXPECT_EQ(r.jams, 0);
   // The pellet on the cup is not dropped onto the blocked mouth: it goes back into the boat.
   EXPECT_TRUE(r.held_pellet_put_back) << r.held_pellet_at_stop;
