@@ -19,11 +19,11 @@
 #include <binpick/hw/cell_config.hpp>
 #include <binpick/hw/errors.hpp>
 #include <binpick/hw/files.hpp>
+#include <binpick/hw/kr5.hpp>
 #include <binpick/perception/cloud.hpp>
 #include <binpick/perception/detect.hpp>
 #include <binpick/perception/fusion.hpp>
 #include <binpick/perception/image.hpp>
-#include <binpick/hw/kr5.hpp>
 #include <binpick/twin/arm_model.hpp>
 #include <binpick/twin/cell_world.hpp>
 
@@ -148,8 +148,9 @@ int EvalPerception(CliContext& ctx, const EvalOptions& o) {
       {"arm_error_at_the_boat",
        {{"position_mm", D.translation().norm() * 1e3},
         {"angle_deg", hw::RadToDeg(Eigen::AngleAxisd(D.linear()).angle())},
-        {"note", "the truth is compared in the arm's frame at the boat: the arm as built's "
-                 "absolute error there taken out (0 without robot.as_built)"}}},
+        {"note",
+         "the truth is compared in the arm's frame at the boat: the arm as built's "
+         "absolute error there taken out (0 without robot.as_built)"}}},
       {"fusion", fusion},
       {"latency_ms",
        {{"median", Percentile(latencies_ms, 0.5)}, {"p95", Percentile(latencies_ms, 0.95)}}},
@@ -177,24 +178,24 @@ int EvalPerception(CliContext& ctx, const EvalOptions& o) {
     ctx.out << arm;
   }
   char table[1000];
-  std::snprintf(table, sizeof table,
-                "perception over %d scenes (seeds %llu..%llu, %d-%d pellets, %d layers), fusion "
-                "%s:\n"
-                "  recall               %6.1f %%   (%d of %d half-visible pellets)\n"
-                "  precision            %6.1f %%   (%d of %d detections)\n"
-                "  position error       median %.3f mm, p95 %.3f mm (bias X %.3f Y %.3f Z %.3f mm)\n"
-                "  axis error           median %.2f deg, p95 %.2f deg\n"
-                "  class accuracy       %6.1f %%\n"
-                "  latency              median %.1f ms, p95 %.1f ms (fusion: median %.1f ms)\n",
-                o.scenes, static_cast<unsigned long long>(o.seed),
-                static_cast<unsigned long long>(o.seed + static_cast<std::uint64_t>(o.scenes) - 1),
-                o.min_pellets, o.max_pellets, o.layers, fusion ? "on" : "off", 100 * s.Recall(),
-                s.found, s.half_visible, 100 * s.Precision(), s.correct, s.detections,
-                Percentile(s.position_errors_mm, 0.5), Percentile(s.position_errors_mm, 0.95),
-                s.BiasMm().x(), s.BiasMm().y(), s.BiasMm().z(),
-                Percentile(s.axis_errors_deg, 0.5), Percentile(s.axis_errors_deg, 0.95),
-                100 * s.ClassAccuracy(), Percentile(latencies_ms, 0.5),
-                Percentile(latencies_ms, 0.95), Percentile(fusion_ms, 0.5));
+  std::snprintf(
+      table, sizeof table,
+      "perception over %d scenes (seeds %llu..%llu, %d-%d pellets, %d layers), fusion "
+      "%s:\n"
+      "  recall               %6.1f %%   (%d of %d half-visible pellets)\n"
+      "  precision            %6.1f %%   (%d of %d detections)\n"
+      "  position error       median %.3f mm, p95 %.3f mm (bias X %.3f Y %.3f Z %.3f mm)\n"
+      "  axis error           median %.2f deg, p95 %.2f deg\n"
+      "  class accuracy       %6.1f %%\n"
+      "  latency              median %.1f ms, p95 %.1f ms (fusion: median %.1f ms)\n",
+      o.scenes, static_cast<unsigned long long>(o.seed),
+      static_cast<unsigned long long>(o.seed + static_cast<std::uint64_t>(o.scenes) - 1),
+      o.min_pellets, o.max_pellets, o.layers, fusion ? "on" : "off", 100 * s.Recall(), s.found,
+      s.half_visible, 100 * s.Precision(), s.correct, s.detections,
+      Percentile(s.position_errors_mm, 0.5), Percentile(s.position_errors_mm, 0.95), s.BiasMm().x(),
+      s.BiasMm().y(), s.BiasMm().z(), Percentile(s.axis_errors_deg, 0.5),
+      Percentile(s.axis_errors_deg, 0.95), 100 * s.ClassAccuracy(), Percentile(latencies_ms, 0.5),
+      Percentile(latencies_ms, 0.95), Percentile(fusion_ms, 0.5));
   ctx.out << table;
   // The ablation, by true class.
   ctx.out << "fusion ablation by class (without -> with fusion):\n"

@@ -1,13 +1,13 @@
 #include "campaign.hpp"
 
 #include <algorithm>
-#include <tuple>
 #include <array>
 #include <cmath>
 #include <cstdio>
 #include <map>
 #include <set>
 #include <sstream>
+#include <tuple>
 
 #include <binpick/hw/errors.hpp>
 #include <binpick/hw/files.hpp>
@@ -373,10 +373,11 @@ CampaignTable MergeCampaign(const std::vector<CampaignJob>& jobs,
 
   nlohmann::json variants_json = nlohmann::json::array();
   std::ostringstream var_md;
-  var_md << "| variant | jobs | done | missing | failed | cleared | clearance (95 % CI) | lost | "
-            "collisions | grasp success (95 % CI) | jams (recovered) | cycle s (95 % CI) | recall | "
-            "precision | wall s mean |\n"
-            "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|\n";
+  var_md
+      << "| variant | jobs | done | missing | failed | cleared | clearance (95 % CI) | lost | "
+         "collisions | grasp success (95 % CI) | jams (recovered) | cycle s (95 % CI) | recall | "
+         "precision | wall s mean |\n"
+         "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|\n";
   Variant total;
   total.name = "all";
   for (const std::string& name : order) {
@@ -484,7 +485,8 @@ CampaignTable MergeCampaign(const std::vector<CampaignJob>& jobs,
     md << "; " << total.cleared << " of " << clear_done << " boats cleared, " << total.lost
        << " pellets lost, " << total.collisions << " collisions, grasp success "
        << Percent(total.attempts ? static_cast<double>(total.picks) / total.attempts : 0.0)
-       << " %, " << total.jams << " jams (" << total.jams_recovered << " recovered), mean cycle " << Fixed(Mean(total.cycle_s), 2) << " s a pellet (simulated)";
+       << " %, " << total.jams << " jams (" << total.jams_recovered << " recovered), mean cycle "
+       << Fixed(Mean(total.cycle_s), 2) << " s a pellet (simulated)";
   }
   md << ".\n\n";
   const auto list = [](const std::vector<int>& v) {
@@ -635,8 +637,7 @@ void WriteBoatsChart(const CampaignTable& table, const std::filesystem::path& fi
   for (const nlohmann::json* b : boats) {
     max_cycle = std::max(max_cycle, b->value("cycle_time_s_mean", 0.0));
     const int pellets = std::max(1, b->value("pellets", 1));
-    max_attempts =
-        std::max(max_attempts, static_cast<double>(b->value("attempts", 0)) / pellets);
+    max_attempts = std::max(max_attempts, static_cast<double>(b->value("attempts", 0)) / pellets);
   }
   max_cycle = std::ceil(max_cycle);
   max_attempts = std::ceil(max_attempts * 2) / 2;
@@ -655,8 +656,9 @@ void WriteBoatsChart(const CampaignTable& table, const std::filesystem::path& fi
     const double cycle = b.value("cycle_time_s_mean", 0.0);
     const int pellets = std::max(1, b.value("pellets", 1));
     const double attempts = static_cast<double>(b.value("attempts", 0)) / pellets;
-    const int cy = cycle_base - static_cast<int>(std::lround(
-                                    std::clamp(cycle / max_cycle, 0.0, 1.0) * (cycle_base - cycle_top)));
+    const int cy =
+        cycle_base - static_cast<int>(std::lround(std::clamp(cycle / max_cycle, 0.0, 1.0) *
+                                                  (cycle_base - cycle_top)));
     const int ay =
         attempt_base - static_cast<int>(std::lround(std::clamp(attempts / max_attempts, 0.0, 1.0) *
                                                     (attempt_base - attempt_top)));

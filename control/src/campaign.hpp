@@ -33,9 +33,9 @@ struct CampaignJob {
   double diameter_mm = 0.0;  // 0: the configuration's pellet
   double length_mm = 0.0;
   double bore_clearance_mm = 0.0;  // the tube's bore over the diameter; 0: the configuration's
-  std::string config;            // the cell configuration (an absolute path)
-  std::string twin_truth;        // the twin as built ("" : the configuration itself)
-  std::filesystem::path folder;  // the job's own, under the campaign's results
+  std::string config;              // the cell configuration (an absolute path)
+  std::string twin_truth;          // the twin as built ("" : the configuration itself)
+  std::filesystem::path folder;    // the job's own, under the campaign's results
 
   /// "clear-cell-d12x14-p5-l1-s3" (kind, the configuration's file stem, size, count, layers,
   /// seed): unique within a campaign, a folder name.

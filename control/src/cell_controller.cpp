@@ -158,7 +158,7 @@ struct CellController::Impl {
   hw::Pose X_BaseTcp_tube_view = hw::Pose::Identity();
   Eigen::Vector3d mouth = Eigen::Vector3d::Zero();         // where the drops aim
   Eigen::Vector3d mouth_camera = Eigen::Vector3d::Zero();  // as the camera found it
-  hw::CommandResult last_move;     // the last robot command's result
+  hw::CommandResult last_move;                             // the last robot command's result
   bool pellet_on_cup = false;      // a pick began and its pellet has not left the cup since
   bool placement_pending = false;  // a pellet dropped, the mouth not yet seen clear since
   int scans_without_pick = 0;
@@ -316,12 +316,12 @@ struct CellController::Impl {
     // camera's view 200 mm above).
     {
       const double t0 = Now();
-      const BoatScan rim_scan = ScanBoat(dev.robot, dev.scanner, cfg,
-                                         PlanMouthScan(cfg, dev.scanner.Info(), mouth_camera),
-                                         options.command_timeout);
+      const BoatScan rim_scan =
+          ScanBoat(dev.robot, dev.scanner, cfg,
+                   PlanMouthScan(cfg, dev.scanner.Info(), mouth_camera), options.command_timeout);
       report.scan_s += Now() - t0;
-      const perception::TubeRim rim = perception::FitTubeRim(
-          rim_scan.cloud, mouth_camera, cfg.tube.inner_diameter_m / 2, 0.003);
+      const perception::TubeRim rim = perception::FitTubeRim(rim_scan.cloud, mouth_camera,
+                                                             cfg.tube.inner_diameter_m / 2, 0.003);
       char text[260];
       if (rim.found) {
         mouth = rim.centre_Base;
@@ -694,8 +694,8 @@ struct CellController::Impl {
       if (!check) {
         ++report.jams_recovered;
         report.jam_outcomes.push_back("jam " + std::to_string(report.jams) + ": cleared after " +
-                                      std::to_string(t) + (t == 1 ? " try (" : " tries (") +
-                                      tried + ")");
+                                      std::to_string(t) + (t == 1 ? " try (" : " tries (") + tried +
+                                      ")");
         Log("jam cleared: " + why + "; the mouth is clear");
         return std::nullopt;
       }
@@ -707,12 +707,12 @@ struct CellController::Impl {
       Log("jam: try " + std::to_string(t) + " (" + why + ") left the mouth not clear");
     }
     ++report.jams_unrecovered;
-    report.jam_outcomes.push_back("jam " + std::to_string(report.jams) + ": not cleared (" +
-                                  tried + ")");
-    return event::Fault{"a pellet is stuck in the tube's mouth: " +
-                        std::to_string(options.max_jam_tries) +
-                        " tries to take it out and insert it again did not clear it (" + tried +
-                        "); take it out by hand"};
+    report.jam_outcomes.push_back("jam " + std::to_string(report.jams) + ": not cleared (" + tried +
+                                  ")");
+    return event::Fault{
+        "a pellet is stuck in the tube's mouth: " + std::to_string(options.max_jam_tries) +
+        " tries to take it out and insert it again did not clear it (" + tried +
+        "); take it out by hand"};
   }
 
   // One try at a jam: the laser over the mouth, the stuck pellet found in its cloud, picked and
@@ -750,7 +750,8 @@ struct CellController::Impl {
     }
     const perception::Detection& d = plan_on->detection;
     char seen[200];
-    std::snprintf(seen, sizeof seen, "the %s pellet at X %.1f Y %.1f Z %.1f mm, axis %.0f deg from the tube's",
+    std::snprintf(seen, sizeof seen,
+                  "the %s pellet at X %.1f Y %.1f Z %.1f mm, axis %.0f deg from the tube's",
                   std::string(hw::ToString(d.posture)).c_str(), d.centre_Base.x() * 1e3,
                   d.centre_Base.y() * 1e3, d.centre_Base.z() * 1e3,
                   hw::RadToDeg(std::acos(std::min(1.0, std::abs(d.axis_Base.z())))));

@@ -111,14 +111,16 @@ TubeRim FitTubeRim(const Cloud& cloud, const Eigen::Vector3d& near, double bore_
     }
     edge.clear();
     for (int k = 0; k < o.rays; ++k)
-      if (nearest[static_cast<std::size_t>(k)] < 1e8) edge.push_back(at[static_cast<std::size_t>(k)]);
+      if (nearest[static_cast<std::size_t>(k)] < 1e8)
+        edge.push_back(at[static_cast<std::size_t>(k)]);
     if (!FitCircle(edge, &centre, &radius)) {
       out.why_not = "no circle through the rim's edge (" + std::to_string(edge.size()) + " points)";
       return out;
     }
     // Outliers (a pellet's shadow, a glint) out before the second pass.
     std::vector<double> residual;
-    for (const Eigen::Vector2d& q : edge) residual.push_back(std::abs((q - centre).norm() - radius));
+    for (const Eigen::Vector2d& q : edge)
+      residual.push_back(std::abs((q - centre).norm() - radius));
     std::vector<double> sorted = residual;
     std::sort(sorted.begin(), sorted.end());
     const double limit = std::max(3 * sorted[sorted.size() / 2], 0.0001);
@@ -141,13 +143,13 @@ TubeRim FitTubeRim(const Cloud& cloud, const Eigen::Vector3d& near, double bore_
     out.why_not = "the bore's edge on " + std::to_string(out.edge_points) + " of " +
                   std::to_string(o.rays) + " rays (something on the rim?)";
   } else if (std::abs(radius - bore_radius_m) > o.max_radius_error_m) {
-    out.why_not = "a bore of " + Mm(2 * radius) + " where " + Mm(2 * bore_radius_m) +
-                  " is configured";
+    out.why_not =
+        "a bore of " + Mm(2 * radius) + " where " + Mm(2 * bore_radius_m) + " is configured";
   } else if (out.fit_rms_m > o.max_fit_rms_m) {
     out.why_not = "the edge is " + Mm(out.fit_rms_m) + " rms off its circle";
   } else if ((centre - near.head<2>()).norm() > search_m) {
-    out.why_not = "the bore lies " + Mm((centre - near.head<2>()).norm()) +
-                  " from where it was sought";
+    out.why_not =
+        "the bore lies " + Mm((centre - near.head<2>()).norm()) + " from where it was sought";
   } else {
     out.found = true;
   }

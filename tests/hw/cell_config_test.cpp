@@ -204,7 +204,8 @@ TEST(CellConfig, TheArmAsBuiltIsReadInSiUnitsAndCheckedForItsSizeAndBackend) {
   std::string kuka = text.substr(0, at) + block + text.substr(at);
   kuka.replace(kuka.find("robot:\n"), 7, "robot:\n  backend: kuka\n");
   bool named = false;
-  for (const std::string& p : ProblemsOf(kuka)) named |= p.find("robot.as_built") != std::string::npos;
+  for (const std::string& p : ProblemsOf(kuka))
+    named |= p.find("robot.as_built") != std::string::npos;
   EXPECT_TRUE(named);
   // Centimetres are a mistake in the file, not an arm; so is a degree at a joint.
   const std::string far = "  as_built:\n    base: {xyz_mm: [30, 0, 0], abc_deg: [0, 0, 0]}\n";
@@ -217,8 +218,7 @@ TEST(CellConfig, TheArmAsBuiltIsReadInSiUnitsAndCheckedForItsSizeAndBackend) {
   ASSERT_EQ(problems.size(), 1u);
   EXPECT_NE(problems[0].find("robot.as_built.joint_offsets_deg[1]"), std::string::npos)
       << problems[0];
-  const std::string long_link =
-      "  as_built:\n    joint_origin_errors_mm:\n      A3: [6, 0, 0]\n";
+  const std::string long_link = "  as_built:\n    joint_origin_errors_mm:\n      A3: [6, 0, 0]\n";
   problems = ProblemsOf(text.substr(0, at) + long_link + text.substr(at));
   ASSERT_EQ(problems.size(), 1u);
   EXPECT_NE(problems[0].find("joint_origin_errors_mm.A3: an error of 6 mm"), std::string::npos)

@@ -68,7 +68,6 @@ TEST(ArmModel, BadFilesAreClearErrors) {
   std::filesystem::remove(path);
 }
 
-
 // Random joint values inside the model's ranges.
 std::vector<hw::Joints> RandomJoints(const ArmModel& arm, int n, std::uint64_t seed) {
   const hw::JointLimits limits = arm.Limits();

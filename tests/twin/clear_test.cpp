@@ -121,11 +121,10 @@ TEST(ClearCommand, ClearsABoatOnTheCalibratedAsBuiltTwin) {
   const auto out = TempDir("as_built");
   std::ostringstream stdout_text;
   std::ostringstream stderr_text;
-  const int code = RunCli(
-      {"clear", "--config", BINPICK_SCENES_DIR "/cell-as-built.calibrated.yaml", "--twin-truth",
-       BINPICK_SCENES_DIR "/cell-as-built.yaml", "--pellets", "12", "--seed", "7", "--layers",
-       "2", "--report", out.string()},
-      stdout_text, stderr_text);
+  const int code = RunCli({"clear", "--config", BINPICK_SCENES_DIR "/cell-as-built.calibrated.yaml",
+                           "--twin-truth", BINPICK_SCENES_DIR "/cell-as-built.yaml", "--pellets",
+                           "12", "--seed", "7", "--layers", "2", "--report", out.string()},
+                          stdout_text, stderr_text);
   ASSERT_EQ(code, kExitOk) << stdout_text.str() << stderr_text.str();
   std::ifstream in(out / "report.json");
   const nlohmann::json r = nlohmann::json::parse(in);
@@ -862,7 +861,7 @@ TEST(ClearFaults, AJamThatComesBackAfterEveryTryStopsTheRunAfterTheTries) {
   EXPECT_EQ(r.jams_unrecovered, 1);
   EXPECT_EQ(r.jam_tries, ClearOptions{}.max_jam_tries);
   EXPECT_EQ(placed, ClearOptions{}.max_jam_tries + 1);  // the first, then one after every try
-  EXPECT_EQ(r.pellets_removed, 1);                     // nothing else dropped onto it
+  EXPECT_EQ(r.pellets_removed, 1);                      // nothing else dropped onto it
   EXPECT_FALSE(cell->Robot().LatestState().fault);
   const Outcome o = Where(*cell);
   EXPECT_EQ(o.mouth, 1);  // the last one the test put there

@@ -102,9 +102,9 @@ void ApplyArmAsBuilt(tinyxml2::XMLElement& root, const hw::RobotAsBuilt& as_buil
     }
     hw::Pose X = BodyPose(*body, where);
     X.translation() += as_built.joint_origin_errors_m[static_cast<std::size_t>(i)];
-    X.linear() = X.linear() * Eigen::AngleAxisd(as_built.joint_offsets_rad[i],
-                                                Eigen::Vector3d::UnitZ())
-                                  .toRotationMatrix();
+    X.linear() =
+        X.linear() * Eigen::AngleAxisd(as_built.joint_offsets_rad[i], Eigen::Vector3d::UnitZ())
+                         .toRotationMatrix();
     SetBodyPose(*body, X);
   }
 }

@@ -122,7 +122,7 @@ struct ClearReport {
   int hypotheses = 0;          // over all scans
   int hypotheses_dropped = 0;  // by disturbance monitoring
   int large_disturbances = 0;
-  int placements_confirmed = 0;          // the mouth found clear after the drop
+  int placements_confirmed = 0;  // the mouth found clear after the drop
   // A pellet found stuck in the mouth after its drop: each such jam, the tries to take it out and
   // insert it again, the jams that ended with the mouth clear, and those that stopped the run.
   int jams = 0;
@@ -130,9 +130,9 @@ struct ClearReport {
   int jams_recovered = 0;
   int jams_unrecovered = 0;
   std::vector<std::string> jam_outcomes;  // one line per jam: what was tried, how it ended
-  bool fusion = false;                   // perception.fusion: detections refined with the image
-  perception::FusionStats fusion_stats;  // over all scans, when fusion is on
-  int robot_faults = 0;                  // robot faults other than a pellet lost in transit
+  bool fusion = false;                    // perception.fusion: detections refined with the image
+  perception::FusionStats fusion_stats;   // over all scans, when fusion is on
+  int robot_faults = 0;                   // robot faults other than a pellet lost in transit
   /// A stopped run and the pellet it had on the cup: "" none; else what became of it (put back
   /// into the boat where it was picked, or still on the cup and why).
   std::string held_pellet_at_stop;
@@ -151,7 +151,7 @@ struct ClearReport {
   double drop_moves_s = 0.0;
   double camera_s = 0.0;
   double total_s = 0.0;
-  double tube_offset_m = 0.0;  // of the located mouth from the nominal, horizontal
+  double tube_offset_m = 0.0;        // of the located mouth from the nominal, horizontal
   double tube_laser_offset_m = 0.0;  // of the laser's mouth from the camera's, horizontal
   /// Where the drops of pellets held by their side aim off the mouth (x, y in the base, m), learnt
   /// from the jams they caused (zero when none did).

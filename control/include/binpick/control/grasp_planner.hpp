@@ -34,7 +34,7 @@ struct GraspOptions {
   /// with the tool upright, the arm as it was when the laser located the mouth (a side grip
   /// drops it with the tool level, where an uncalibrated arm is off by another millimetre).
   bool end_face_first = false;
-  double scene_cell_m = 0.0015;      // the scanned scene's grid
+  double scene_cell_m = 0.0015;  // the scanned scene's grid
 };
 
 /// A checked grasp of one detection.

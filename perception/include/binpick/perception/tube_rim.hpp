@@ -23,11 +23,11 @@ struct TubeRim {
 };
 
 struct TubeRimOptions {
-  int rays = 90;                     // directions from the first centre the edge is sought along
-  double rim_band_m = 0.0006;        // points this close to the rim's height are its top
+  int rays = 90;                       // directions from the first centre the edge is sought along
+  double rim_band_m = 0.0006;          // points this close to the rim's height are its top
   double max_radius_error_m = 0.0004;  // the fitted bore against the configured one
   double max_fit_rms_m = 0.00015;
-  int min_edge_points = 60;          // of the rays (a pellet on the rim hides part of it)
+  int min_edge_points = 60;  // of the rays (a pellet on the rim hides part of it)
 };
 
 /// The bore's edge round `near_Base` (the mouth as the camera found it, within `search_m`): the
