@@ -168,6 +168,7 @@ struct CellController::Impl {
   // by a side aim this much off the mouth, learnt from the jams they cause (see LearnFromJam).
   Eigen::Vector2d side_drop_correction = Eigen::Vector2d::Zero();
   bool last_drop_by_side = false;
+  int side_jams_learnt = 0;
   std::atomic<double> start_s{0.0};  // read by the requests' log lines from other threads
   bool stopped_on_request = false;   // the run ended because a stop was asked for, not by a fault
 
@@ -634,13 +635,18 @@ struct CellController::Impl {
   // A pellet dropped off the bore's axis lands with its lower end on the rim on that side and
   // tips the other way: found stuck, its centre lies off the mouth opposite the drop's error. A
   // jam after a side drop moves the side drops' aim a step towards where the stuck pellet lies
-  // (the laser sees both in one sweep), at most 2 mm from the mouth.
+  // (the laser sees both in one sweep), at most 2 mm from the mouth. (On the KR 5 of
+  // scenes/cell-as-built.yaml a level tool over the mouth stands 0.5 to 1 mm off, the same way
+  // for every turn of it, from where the arm was upright over the mouth for the laser.)
   void LearnFromJam(const perception::Detection& stuck) {
     if (!last_drop_by_side) return;
     const Eigen::Vector2d off = stuck.centre_Base.head<2>() - mouth.head<2>();
     if (off.norm() < 0.0005) return;
-    constexpr double kStep = 0.0004;
-    side_drop_correction += kStep * off.normalized();
+    // Steps that shrink as the jams add up (0.6 mm, then 0.6 / sqrt(n)): the first jams move the
+    // aim most, later ones settle it.
+    ++side_jams_learnt;
+    const double step = 0.0006 / std::sqrt(static_cast<double>(side_jams_learnt));
+    side_drop_correction += step * off.normalized();
     if (side_drop_correction.norm() > 0.002)
       side_drop_correction *= 0.002 / side_drop_correction.norm();
     report.side_drop_correction_m = side_drop_correction;
@@ -890,6 +896,8 @@ struct CellController::Impl {
     }
     const std::string failed = ReleaseWherePicked();
     if (!failed.empty()) return "a pellet " + failed;
+    if (last_move.vacuum_lost)
+      return "the pellet on the cup fell off on the way back into the boat";
     report.held_pellet_put_back = true;
     return "the pellet on the cup was put back into the boat at " +
            hw::FormatKuka(hw::ToKuka(grasp->X_BaseTcp_grasp)) + ", where it was picked";
@@ -903,6 +911,16 @@ struct CellController::Impl {
     X.translation().z() += options.put_back_clearance_m;
     const hw::CommandResult r =
         Move(hw::DropCommand{X, cfg.robot.speeds.approach_m}, &report.motion_s);
+    if (r.status == hw::CommandStatus::kFault && r.vacuum_lost) {
+      // Off the cup on the way back: where it fell, the next scan finds it (or the tally: lost).
+      ++report.lost_in_transit;
+      pellet_on_cup = false;
+      Log("the pellet going back into the boat fell off the cup on the way: " + r.detail);
+      if (const Result<Done> ack = dev.robot.AcknowledgeFault(); !ack) {
+        return "fell off the cup and the robot's fault cannot be cleared: " + ack.Error();
+      }
+      return "";
+    }
     if (!r.Ok()) {
       return "is still on the cup: putting it back into the boat failed: " + r.detail +
              "; take it off by hand";
