@@ -241,6 +241,51 @@ TEST(SimulatedScanner, SweepStreamsProfilesAtTheRateOnItsOwnClock) {
   scanner.Cleanup();
 }
 
+// The mean range of the floor over a slow sweep, m.
+double MeanFloorRange(const hw::CellConfig& config) {
+  CellWorld world(config, {});
+  SimulatedRobot robot(config, world);
+  SimulatedScanner scanner(config, world, robot, LaserOptions{});
+  robot.Configure();
+  robot.Activate();
+  scanner.Configure();
+  scanner.Activate();
+  hw::ScanCommand scan;
+  scan.X_BaseTcp_start = config.boat.X_BaseBoat * hw::FromKuka({-40, 70, 57, 0, 0, 180});
+  scan.length_m = 0.04;
+  scan.speed_mps = 0.05;
+  scanner.StartAcquisition();
+  const hw::CommandResult r = robot.Execute(scan, std::chrono::milliseconds(30000));
+  EXPECT_TRUE(r.Ok()) << r.detail;
+  scanner.StopAcquisition();
+  double sum = 0.0;
+  int n = 0;
+  for (const hw::Profile& p : scanner.Read(100000, std::chrono::milliseconds(0))) {
+    const hw::Timestamp pose_time = p.stamp - hw::FromSeconds(LaserOptions{}.latency_s);
+    if (pose_time < r.acknowledged || pose_time > r.done) continue;  // the sweep only
+    for (const hw::ProfilePoint& q : ValidPoints(p.points)) {
+      sum += q.z_m;
+      ++n;
+    }
+  }
+  scanner.Deactivate();
+  scanner.Cleanup();
+  EXPECT_GT(n, 10000);
+  return n > 0 ? sum / n : 0.0;
+}
+
+// On an arm as built the scanner measures from where the arm really is, not from the pose the
+// robot reports: on a real base 0.8 mm higher than the drawn one the floor is 0.8 mm further.
+TEST(SimulatedScanner, OnAnArmAsBuiltTheScannerMeasuresFromWhereTheArmReallyIs) {
+  hw::CellConfig raised = Config();
+  raised.robot.as_built = hw::RobotAsBuilt{};
+  raised.robot.as_built->X_BaseRealBase =
+      hw::MakePose(Eigen::Vector3d(0, 0, 0.0008), Eigen::Matrix3d::Identity());
+  const double nominal = MeanFloorRange(Config());
+  const double as_built = MeanFloorRange(raised);
+  EXPECT_NEAR(as_built - nominal, 0.0008, 0.00002);
+}
+
 // A new acquisition starts empty; nothing of a stopped one arrives later; a scanner that goes
 // away leaves the robot running.
 TEST(SimulatedScanner, AcquisitionsDoNotMixAndTheRobotOutlivesTheScanner) {
