@@ -5,6 +5,7 @@
 #include <chrono>
 #include <filesystem>
 #include <fstream>
+#include <iterator>
 #include <sstream>
 
 #include <gtest/gtest.h>
@@ -18,7 +19,11 @@ namespace binpick::control {
 namespace {
 
 const std::string kNominal = std::string(BINPICK_SCENES_DIR) + "/cell.yaml";
-const std::string kTruth = std::string(BINPICK_SCENES_DIR) + "/cell-as-built.yaml";
+// The twin as built with its sensors' errors, but an arm as drawn: the tolerances are what the
+// calibrations must recover when the robot's poses are true. (With scenes/cell-as-built.yaml's arm
+// the hand-eye and scanner calibrations take up part of its errors; ci/calibrate-twin says how
+// much remains.)
+const std::string kAsBuilt = std::string(BINPICK_SCENES_DIR) + "/cell-as-built.yaml";
 
 class CalibrateCommand : public ::testing::Test {
  protected:
@@ -26,14 +31,28 @@ class CalibrateCommand : public ::testing::Test {
     dir_ =
         std::filesystem::temp_directory_path() / ("binpick_calibrate_" + std::to_string(getpid()));
     std::filesystem::remove_all(dir_);
+    std::filesystem::create_directories(dir_);
+    std::ifstream in(kAsBuilt);
+    std::string text{std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>()};
+    const std::size_t from = text.find("\n  as_built:\n");
+    ASSERT_NE(from, std::string::npos) << kAsBuilt << " has no robot.as_built";
+    std::size_t to = from + 1;
+    do {  // to the next key of the robot's section (two spaces in)
+      to = text.find('\n', to) + 1;
+    } while (to < text.size() && (text.compare(to, 3, "   ") == 0 || text[to] == '#' ||
+                                  text.compare(to, 3, "  #") == 0));
+    text.erase(from + 1, to - from - 1);
+    std::ofstream(Truth()) << text;
+    ASSERT_FALSE(hw::LoadCellConfig(Truth()).robot.as_built.has_value());
   }
+  static std::string Truth() { return (dir_ / "sensors_as_built.yaml").string(); }
   static void TearDownTestSuite() { std::filesystem::remove_all(dir_); }
 
   // Runs one step from `config`; returns its calibration.json.
   static nlohmann::json Step(const std::string& kind, const std::string& config,
                              const std::string& name, std::vector<std::string> extra = {}) {
-    std::vector<std::string> args = {"calibrate",    kind,   "--config", config,
-                                     "--twin-truth", kTruth, "--out",    (dir_ / name).string()};
+    std::vector<std::string> args = {"calibrate",    kind,    "--config", config,
+                                     "--twin-truth", Truth(), "--out",    (dir_ / name).string()};
     args.insert(args.end(), extra.begin(), extra.end());
     std::ostringstream out, err;
     const int code = RunCli(args, out, err);
@@ -50,7 +69,7 @@ class CalibrateCommand : public ::testing::Test {
 std::filesystem::path CalibrateCommand::dir_;
 
 TEST_F(CalibrateCommand, EachStepFindsTheTwinAsBuiltWithinTheTolerances) {
-  const hw::CellConfig truth = hw::LoadCellConfig(kTruth);
+  const hw::CellConfig truth = hw::LoadCellConfig(Truth());
 
   const nlohmann::json camera = Step("camera", kNominal, "camera", {"--views", "60"});
   const hw::CellConfig c1 = hw::LoadCellConfig(Written("camera"));
@@ -105,7 +124,7 @@ TEST_F(CalibrateCommand, EachStepFindsTheTwinAsBuiltWithinTheTolerances) {
 TEST_F(CalibrateCommand, TooFewViewsAndATargetNotFoundAreRefusedWithAMessage) {
   {
     std::ostringstream out, err;
-    EXPECT_EQ(RunCli({"calibrate", "camera", "--config", kNominal, "--twin-truth", kTruth,
+    EXPECT_EQ(RunCli({"calibrate", "camera", "--config", kNominal, "--twin-truth", Truth(),
                       "--views", "4", "--out", (dir_ / "few").string()},
                      out, err),
               1);
@@ -118,7 +137,7 @@ TEST_F(CalibrateCommand, TooFewViewsAndATargetNotFoundAreRefusedWithAMessage) {
     // The board is not where the robot looks: 300 mm beside it.
     std::ostringstream out, err;
     EXPECT_EQ(
-        RunCli({"calibrate", "hand-eye", "--config", kNominal, "--twin-truth", kTruth, "--views",
+        RunCli({"calibrate", "hand-eye", "--config", kNominal, "--twin-truth", Truth(), "--views",
                 "6", "--twin-target-offset-mm", "0", "300", "0", "--out", (dir_ / "away").string()},
                out, err),
         1);
