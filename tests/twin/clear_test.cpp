@@ -492,7 +492,9 @@ TEST(ClearControls, AStopFromAnotherThreadCutsThePickUnderWayShortAndTheReportSa
   EXPECT_EQ(a.stamp, cell->Robot().LatestState().stamp);
   const Outcome o = Where(*cell);
   EXPECT_EQ(o.lost, 0);
-  EXPECT_EQ(o.collector, 1);
+  // The one placed went down the tube, or stuck in its mouth: the view before the next drop, which
+  // the stop came before, would have found it there.
+  EXPECT_EQ(o.collector + o.mouth, 1);
 }
 
 TEST(ClearControls, ThePagesRecordsOfAClearingArriveWholeWhileAClientTakesThem) {
@@ -808,16 +810,19 @@ TEST(ClearFaults, APelletThatSlipsInTheCupJamsAtTheMouthAndIsTakenOutAndInserted
   cell->Arm().RemoveCycleObserver(handle);
   ASSERT_TRUE(slipped);
   EXPECT_TRUE(r.cleared) << r.stop_reason;
-  EXPECT_EQ(r.jams, 1);
-  EXPECT_EQ(r.jams_recovered, 1);
+  // The slipped one's jam at least (a slanted pellet held by its side may jam too: see the note
+  // of issue 20), every one cleared.
+  EXPECT_GE(r.jams, 1);
+  EXPECT_EQ(r.jams_recovered, r.jams);
   EXPECT_EQ(r.jams_unrecovered, 0);
-  EXPECT_GE(r.jam_tries, 1);
-  EXPECT_LE(r.jam_tries, ClearOptions{}.max_jam_tries);
-  ASSERT_EQ(r.jam_outcomes.size(), 1u);
-  EXPECT_NE(r.jam_outcomes[0].find("cleared after"), std::string::npos) << r.jam_outcomes[0];
+  EXPECT_GE(r.jam_tries, r.jams);
+  EXPECT_LE(r.jam_tries, r.jams * ClearOptions{}.max_jam_tries);
+  ASSERT_EQ(r.jam_outcomes.size(), static_cast<std::size_t>(r.jams));
+  for (const std::string& outcome : r.jam_outcomes)
+    EXPECT_NE(outcome.find("cleared after"), std::string::npos) << outcome;
   const nlohmann::json j = internal::ControllerReportJson(r);
-  EXPECT_EQ(j.at("jams").get<int>(), 1);
-  EXPECT_EQ(j.at("jams_recovered").get<int>(), 1);
+  EXPECT_EQ(j.at("jams").get<int>(), r.jams);
+  EXPECT_EQ(j.at("jams_recovered").get<int>(), r.jams);
   EXPECT_EQ(r.placements_confirmed, 3);
   const Outcome o = Where(*cell);
   EXPECT_EQ(o.collector, 3);
