@@ -622,7 +622,7 @@ void WriteCampaignChart(const CampaignTable& table, const std::filesystem::path&
 void WriteBoatsChart(const CampaignTable& table, const std::filesystem::path& file) {
   std::vector<const nlohmann::json*> boats;
   for (const nlohmann::json& row : table.json.at("jobs"))
-    if (row.contains("cycle_time_s_mean")) boats.push_back(&row);
+    if (row.contains("cycle_time_s_mean") && boats.size() < 2000) boats.push_back(&row);
   const int n = std::max<int>(1, static_cast<int>(boats.size()));
   const int step = std::clamp(900 / n, 8, 40);
   const int bar = std::max(4, step * 3 / 4);

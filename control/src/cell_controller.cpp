@@ -88,6 +88,7 @@ CellState Next(CellState s, const CellEvent& e) {
     case S::kScan:
       if (is(event::Done{})) return S::kPerceive;
       if (is(event::BoatEmpty{})) return S::kCleared;
+      if (is(event::LostInTransit{})) return S::kScan;  // a jam's pellet lost: scanned again
       break;
     case S::kPerceive:
       if (is(event::Done{})) return S::kSelect;
@@ -125,9 +126,10 @@ struct CellController::Impl {
   ClearOptions options;
   ClearObserver observer;
   GraspPlanner planner;
-  // Grasps on a pellet stuck in the tube's mouth: the tube only as far as the laser sees its rim
-  // (the planner's solid post would hold the pellet's lower end inside it). Made once the mouth
-  // is located.
+  // Grasps on a pellet stuck in the tube's mouth, made once the mouth is located: without the
+  // tube (the planner's solid post would hold the pellet's lower end inside it), and without a
+  // scene there (the planner's scene is the boat's interior): the pick from the mouth is checked
+  // for reach and against the boat only, its approach along the gripped surface's normal.
   std::optional<GraspPlanner> mouth_planner;
   ClearReport report;
   std::atomic<bool> stop_requested{false};
@@ -169,6 +171,8 @@ struct CellController::Impl {
   Eigen::Vector2d side_drop_correction = Eigen::Vector2d::Zero();
   bool last_drop_by_side = false;
   int side_jams_learnt = 0;
+  bool jam_pellet_lost = false;      // a stuck pellet taken out fell off the cup on its way back in
+  bool held_from_mouth = false;      // the pellet on the cup was taken out of the tube's mouth
   std::atomic<double> start_s{0.0};  // read by the requests' log lines from other threads
   bool stopped_on_request = false;   // the run ended because a stop was asked for, not by a fault
 
@@ -357,10 +361,10 @@ struct CellController::Impl {
     char line[224];
     std::snprintf(
         line, sizeof line,
-        "tube mouth at X %.2f Y %.2f mm, %.2f mm from nominal (bore %.2f mm, fit %.3f mm, its "
-        "edge on %d of %d rays)",
-        mouth.x() * 1e3, mouth.y() * 1e3, m.offset_m * 1e3, 2 * m.radius_m * 1e3, m.fit_rms_m * 1e3,
-        m.edge_points, rays);
+        "the camera found the tube's mouth at X %.2f Y %.2f mm, %.2f mm from nominal (bore %.2f "
+        "mm, fit %.3f mm, its edge on %d of %d rays)",
+        mouth_camera.x() * 1e3, mouth_camera.y() * 1e3, m.offset_m * 1e3, 2 * m.radius_m * 1e3,
+        m.fit_rms_m * 1e3, m.edge_points, rays);
     Log(line);
     return event::Done{};
   }
@@ -446,6 +450,10 @@ struct CellController::Impl {
     if (empty.empty) {
       if (placement_pending) {
         if (std::optional<event::Fault> f = ConfirmDrop()) return *f;
+        if (jam_pellet_lost) {  // it fell somewhere on the way: found by the next scan
+          jam_pellet_lost = false;
+          return event::LostInTransit{};
+        }
       }
       return event::BoatEmpty{};
     }
@@ -588,9 +596,12 @@ struct CellController::Impl {
         Log(f->why + ", a pellet on the cup: it goes back into the boat first");
         const std::string failed = ReleaseWherePicked();
         if (!failed.empty()) return event::Fault{f->why + "; and a pellet " + failed};
+        grasp.reset();  // that pellet is in the boat again (or fell): no longer the one held
         if (std::optional<event::Fault> j = RecoverJam(f->why)) return *j;
-        grasp.reset();
-        return event::Placed{};  // not into the tube: the boat is imaged again, as after a drop
+        // The boat has a pellet where the scan's scene (and the queue) no longer has one: scanned
+        // again.
+        Log("rescanning: the pellet put back is not in the last scan's scene");
+        return event::LostInTransit{};
       }
       return *f;
     }
@@ -640,6 +651,7 @@ struct CellController::Impl {
   // for every turn of it, from where the arm was upright over the mouth for the laser.)
   void LearnFromJam(const perception::Detection& stuck) {
     if (!last_drop_by_side) return;
+    last_drop_by_side = false;  // once per drop: a later try without a drop learns nothing more
     const Eigen::Vector2d off = stuck.centre_Base.head<2>() - mouth.head<2>();
     if (off.norm() < 0.0005) return;
     // Steps that shrink as the jams add up (0.6 mm, then 0.6 / sqrt(n)): the first jams move the
@@ -688,8 +700,20 @@ struct CellController::Impl {
         return f;
       }
       tried += (tried.empty() ? "" : "; ") + std::string("try ") + std::to_string(t) + ": " + why;
+      if (lost) {  // not placed after all: the jam's pellet is not in the tube
+        placement_pending = false;
+        --report.pellets_removed;
+        jam_pellet_lost = true;
+      }
       bool still_stuck = false;
-      std::optional<event::Fault> check = CheckMouth(&still_stuck);
+      std::optional<event::Fault> check;
+      try {
+        check = CheckMouth(&still_stuck);
+      } catch (const std::exception& e) {
+        ++report.jams_unrecovered;
+        report.jam_outcomes.push_back("jam " + std::to_string(report.jams) + ": " + e.what());
+        return event::Fault{std::string("clearing the jam: ") + e.what()};
+      }
       if (!check && lost) {
         ++report.jams_unrecovered;
         report.jam_outcomes.push_back("jam " + std::to_string(report.jams) +
@@ -777,6 +801,7 @@ struct CellController::Impl {
       *why = std::string(seen) + ": no vacuum after the pick";
       return std::nullopt;
     }
+    held_from_mouth = true;
     const Result<DropPlan> drop = planner.PlanDrop(*plan_on, DropAim(*plan_on), r.state.joints);
     if (!drop) {
       return event::Fault{"no drop pose into the tube for the pellet taken out of its mouth: " +
@@ -785,6 +810,7 @@ struct CellController::Impl {
     const hw::CommandResult dr = Move(hw::DropCommand{drop->X_BaseTcp, drop->approach_m});
     if (dr.status == hw::CommandStatus::kFault && dr.vacuum_lost) {
       pellet_on_cup = false;
+      held_from_mouth = false;
       ++report.lost_in_transit;
       *lost = true;
       *why = std::string(seen) + ": lost from the cup on the way to the drop: " + dr.detail;
@@ -795,6 +821,7 @@ struct CellController::Impl {
     }
     if (!dr.Ok()) return RobotFault("the drop of the pellet taken out of the mouth", dr);
     pellet_on_cup = false;
+    held_from_mouth = false;
     *why = std::string(seen) + ": taken out and dropped in again";
     return std::nullopt;
   }
@@ -880,6 +907,9 @@ struct CellController::Impl {
   // a command (a fault, the link lost). Says what became of the pellet ("" when none was held).
   std::string PutBackHeldPellet() {
     const hw::RobotState s = dev.robot.LatestState();
+    if (held_from_mouth && pellet_on_cup && s.vacuum) {
+      return "a pellet is still on the cup, taken out of the tube's mouth; take it off by hand";
+    }
     if (!grasp || !pellet_on_cup) return "";
     if (last_move.status == hw::CommandStatus::kDisconnected) {
       // The last state the PC has is from before the link went: it may not show the seal.

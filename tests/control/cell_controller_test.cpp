@@ -25,6 +25,7 @@ TEST(CellStateMachine, RescansWhenTheQueueEndsOrTheSceneChanged) {
   EXPECT_EQ(Next(S::kPerceive, event::QueueEmpty{}), S::kScan);
   EXPECT_EQ(Next(S::kMonitor, event::Disturbed{true}), S::kScan);
   EXPECT_EQ(Next(S::kPlace, event::LostInTransit{}), S::kScan);
+  EXPECT_EQ(Next(S::kScan, event::LostInTransit{}), S::kScan);  // a jam's pellet lost at the end
 }
 
 TEST(CellStateMachine, AnEmptyBoatEndsTheRun) {

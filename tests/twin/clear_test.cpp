@@ -676,6 +676,23 @@ hw::Pose AcrossTheMouth(const internal::TwinCell& cell) {
   return tube.X_BaseTube * hw::MakePose(Eigen::Vector3d(0, 0, r + 0.0002), R);
 }
 
+// While the second pick lifts its pellet, another pellet of the boat is put across the mouth (as
+// if the first had bounced back onto it); `blocker` says which. Returns the observer's handle.
+int BlockTheMouthAtTheSecondLift(internal::TwinCell& cell, int* blocker) {
+  auto picks_seen = std::make_shared<int>(0);
+  auto lifted = std::make_shared<bool>(false);
+  return cell.Arm().AddCycleObserver([&cell, blocker, picks_seen, lifted](const hw::RobotState& s) {
+    const bool lifting = s.vacuum && s.status == static_cast<int>(hw::kuka::Command::kPick);
+    if (lifting && !*lifted && ++*picks_seen == 2 && *blocker < 0) {
+      for (int i = 0; i < cell.world.PelletCount() && *blocker < 0; ++i)
+        if (i != cell.world.HeldPellet() && cell.world.Location(i) == twin::PelletLocation::kBoat)
+          *blocker = i;
+      cell.world.PlacePellet(*blocker, AcrossTheMouth(cell));
+    }
+    *lifted = lifting;
+  });
+}
+
 TEST(ClearFaults, ATubeMouthBlockedFromTheStartStopsBeforeAnyPick) {
   auto cell = MakeCell(4, 3, 1);
   cell->world.PlacePellet(0, AcrossTheMouth(*cell));
@@ -705,19 +722,8 @@ TEST(ClearFaults, ATubeMouthBlockedDuringTheRunIsClearedWithTheHeldPelletPutBack
   // pellet on the cup, finds the mouth not clear. The pellet on the cup is not dropped onto it: it
   // goes back into the boat where it was picked, the one across the mouth is taken off it and
   // inserted, and the clearing goes on.
-  int picks_seen = 0;
-  bool lifted = false;
   int blocker = -1;
-  const int handle = cell->Arm().AddCycleObserver([&](const hw::RobotState& s) {
-    const bool lifting = s.vacuum && s.status == static_cast<int>(hw::kuka::Command::kPick);
-    if (lifting && !lifted && ++picks_seen == 2 && blocker < 0) {
-      for (int i = 0; i < cell->world.PelletCount() && blocker < 0; ++i)
-        if (i != cell->world.HeldPellet() && cell->world.Location(i) == twin::PelletLocation::kBoat)
-          blocker = i;
-      cell->world.PlacePellet(blocker, AcrossTheMouth(*cell));
-    }
-    lifted = lifting;
-  });
+  const int handle = BlockTheMouthAtTheSecondLift(*cell, &blocker);
   CellController controller(Config(), {cell->Robot(), cell->Camera(), cell->Scanner()});
   const ClearReport r = controller.Run();
   cell->Arm().RemoveCycleObserver(handle);
@@ -743,19 +749,8 @@ TEST(ClearFaults, WithoutJamTriesABlockedMouthStopsTheRunAndPutsTheHeldPelletBac
   // While the second pick lifts its pellet, another pellet of the boat lands across the mouth
   // (as if the first had bounced back onto it): the check at the tube's view, with the second
   // pellet on the cup, finds the mouth not clear.
-  int picks_seen = 0;
-  bool lifted = false;
   int blocker = -1;
-  const int handle = cell->Arm().AddCycleObserver([&](const hw::RobotState& s) {
-    const bool lifting = s.vacuum && s.status == static_cast<int>(hw::kuka::Command::kPick);
-    if (lifting && !lifted && ++picks_seen == 2 && blocker < 0) {
-      for (int i = 0; i < cell->world.PelletCount() && blocker < 0; ++i)
-        if (i != cell->world.HeldPellet() && cell->world.Location(i) == twin::PelletLocation::kBoat)
-          blocker = i;
-      cell->world.PlacePellet(blocker, AcrossTheMouth(*cell));
-    }
-    lifted = lifting;
-  });
+  const int handle = BlockTheMouthAtTheSecondLift(*cell, &blocker);
   ClearOptions no_tries;
   no_tries.max_jam_tries = 0;  // a cell told not to clear jams itself
   CellController controller(Config(), {cell->Robot(), cell->Camera(), cell->Scanner()}, no_tries);

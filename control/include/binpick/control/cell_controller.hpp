@@ -124,7 +124,8 @@ struct ClearReport {
   int large_disturbances = 0;
   int placements_confirmed = 0;  // the mouth found clear after the drop
   // A pellet found stuck in the mouth after its drop: each such jam, the tries to take it out and
-  // insert it again, the jams that ended with the mouth clear, and those that stopped the run.
+  // insert it again, the jams that ended with the pellet in the tube and the mouth clear, and
+  // the others (the run stopped, or the pellet fell off the cup on the way and was rescanned).
   int jams = 0;
   int jam_tries = 0;
   int jams_recovered = 0;

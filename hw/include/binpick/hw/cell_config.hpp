@@ -48,7 +48,7 @@ struct RobotSpeeds {
 /// The arm as built: what a real KR 5 differs from its drawings by, which its controller's
 /// kinematics (and so every pose it reports) do not know. Only the twin reads it, from the
 /// configuration it is built from (`--twin-truth`, scenes/cell-as-built.yaml); a controller's
-/// configuration has none (`binpick config check` says so).
+/// configuration has none (`binpick config check` refuses one with `backend: kuka`).
 struct RobotAsBuilt {
   Pose X_BaseRealBase = Pose::Identity();  // the arm's real base in the base frame the cell uses
   std::array<double, kNumJoints> joint_offsets_rad{};  // the physical angle minus the reported one
