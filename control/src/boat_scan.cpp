@@ -39,6 +39,26 @@ std::vector<hw::ScanCommand> PlanBoatScan(const hw::CellConfig& cfg, const hw::S
       cfg.calibration.X_FlangeTcp.inverse() * cfg.calibration.X_FlangeScanner;
   std::vector<hw::ScanCommand> plan;
   const double margin = 0.01;  // m beyond the interior at both ends
+  // The cup's tip sweeps with the scanner: where it passes over the walls (or inside them) it
+  // must clear their top, or the sweep drives it into them. A boat too deep for the scanner's
+  // range at this tool is refused here, before anything moves.
+  const double reach_y =
+      0.5 * boat.interior_width_m + boat.wall_thickness_m + 0.5 * cfg.gripper.cup_diameter_m;
+  auto check_cup = [&](const hw::ScanCommand& lane) {
+    const Eigen::Vector3d tip_Boat = boat.X_BaseBoat.inverse() * lane.X_BaseTcp_start.translation();
+    constexpr double kCupClearance = 0.003;
+    if (std::abs(tip_Boat.y()) <= reach_y && tip_Boat.z() < boat.wall_height_m + kCupClearance) {
+      char text[300];
+      std::snprintf(text, sizeof text,
+                    "scan plan: sweeping with the floor %.1f mm from the scanner, the cup's tip "
+                    "passes %.1f mm above the floor, where the boat's walls stand %.1f mm high "
+                    "(%.0f mm of clearance needed): this boat is too deep for the scanner's range "
+                    "with this tool",
+                    standoff_m * 1e3, tip_Boat.z() * 1e3, boat.wall_height_m * 1e3,
+                    kCupClearance * 1e3);
+      throw Error(text);
+    }
+  };
   for (int i = 0; i < lanes; ++i) {
     const double y = (i - 0.5 * (lanes - 1)) * spacing;
     // Serpentine: every other lane sweeps back, from where the one before ended.
@@ -49,6 +69,7 @@ std::vector<hw::ScanCommand> PlanBoatScan(const hw::CellConfig& cfg, const hw::S
     lane.X_BaseTcp_start = X_BaseScanner * X_TcpScanner.inverse();
     lane.length_m = (i % 2 == 0 ? 1.0 : -1.0) * (boat.interior_length_m + 2 * margin);
     lane.speed_mps = cfg.robot.speeds.scan_speed_mps;
+    check_cup(lane);
     plan.push_back(lane);
   }
   // The triangulation shadow: the receiver sits beside the laser, on the sensor's +y side
@@ -73,6 +94,7 @@ std::vector<hw::ScanCommand> PlanBoatScan(const hw::CellConfig& cfg, const hw::S
     lane.X_BaseTcp_start = X_BaseScanner * X_TcpScanner.inverse();
     lane.length_m = (boat.X_BaseBoat.linear() * Eigen::Vector3d(to - from, 0, 0)).x();
     lane.speed_mps = cfg.robot.speeds.scan_speed_mps;
+    check_cup(lane);
     plan.push_back(lane);
   }
   return plan;

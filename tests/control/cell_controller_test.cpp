@@ -2,7 +2,9 @@
 // state, and that what a state does not expect stops the cell.
 #include <gtest/gtest.h>
 
+#include <binpick/control/boat_scan.hpp>
 #include <binpick/control/cell_controller.hpp>
+#include <binpick/hw/errors.hpp>
 
 namespace binpick::control {
 namespace {
@@ -59,6 +61,34 @@ TEST(CellStateMachine, EventsDescribeThemselves) {
             "fault: the camera did not answer");
   EXPECT_EQ(Describe(event::Disturbed{true}), "largely disturbed");
   EXPECT_EQ(ToString(S::kLocateTube), "locate tube");
+}
+
+}  // namespace
+}  // namespace binpick::control
+
+namespace binpick::control {
+namespace {
+
+// A boat deeper than the scanner's range allows with this tool: the sweep would drive the cup into
+// its walls, so the plan is refused with the figures, before anything moves; the default boat's
+// plan stands.
+TEST(BoatScanPlan, ABoatTooDeepForTheScannersRangeIsRefusedBeforeAnythingMoves) {
+  hw::CellConfig cfg = hw::LoadCellConfig(BINPICK_SCENES_DIR "/cell.yaml");
+  hw::ScannerInfo info;
+  info.range_min_m = 0.065;
+  info.range_max_m = 0.12;
+  info.line_width_near_m = 0.04;
+  info.line_width_far_m = 0.05;
+  EXPECT_FALSE(DefaultBoatScan(cfg, info).empty());
+  cfg.boat.wall_height_m = 0.070;
+  try {
+    DefaultBoatScan(cfg, info);
+    FAIL() << "no exception";
+  } catch (const Error& e) {
+    EXPECT_NE(std::string(e.what()).find("walls stand 70.0 mm high"), std::string::npos)
+        << e.what();
+    EXPECT_NE(std::string(e.what()).find("too deep"), std::string::npos) << e.what();
+  }
 }
 
 }  // namespace
