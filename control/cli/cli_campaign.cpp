@@ -227,6 +227,10 @@ int Merge(CliContext& ctx, const std::string& manifest, const std::string& out_d
     const int cleared = total.value("boats_cleared", 0);
     const int lost = total.value("lost", 0);
     const int collisions = total.value("collisions", 0);
+    if (boats == 0) {
+      ctx.err << "binpick campaign merge: --require-cleared, and no clearing job is done\n";
+      return kExitFailure;
+    }
     if (cleared < boats || lost > 0 || collisions > 0) {
       ctx.err << "binpick campaign merge: " << cleared << " of " << boats << " boats cleared, "
               << lost << " pellets lost, " << collisions

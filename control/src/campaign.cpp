@@ -184,8 +184,11 @@ std::vector<CampaignJob> ParseManifest(const std::string& text, const std::strin
     job.length_mm = JsonReal(j, "pellet_length_mm", 0, 80, where);
     if ((job.diameter_mm > 0) != (job.length_mm > 0))
       throw Error(where + ": pellet_diameter_mm and pellet_length_mm: both 0 or both a size");
-    if (j.contains("bore_clearance_mm"))
+    if (j.contains("bore_clearance_mm")) {
       job.bore_clearance_mm = JsonReal(j, "bore_clearance_mm", 0, 5, where);
+      if (job.bore_clearance_mm > 0 && job.bore_clearance_mm < 0.2)
+        throw Error(where + ": bore_clearance_mm: 0 (the configuration's) or 0.2 to 5 mm");
+    }
     if (job.bore_clearance_mm > 0 && !(job.diameter_mm > 0))
       throw Error(where + ": bore_clearance_mm needs the job's own pellet size");
     job.config = Text(j, "config", where);
