@@ -32,9 +32,10 @@ struct TubeRimOptions {
 
 /// The bore's edge round `near_Base` (the mouth as the camera found it, within `search_m`): the
 /// rim's top height is the commonest height (0.2 mm bins) of the points within reach of the
-/// mouth (the bore, the rim and 4 mm beyond), 30 mm up or down; along each ray the innermost rim-top point is the edge; a circle fitted to
-/// the edge points (twice, the second time from the first fit's centre, outliers dropped) gives
-/// the centre. Never throws: a cloud that does not show the rim gives found = false and why.
+/// mouth (the bore, the rim and 4 mm beyond), 30 mm up or down; along each ray the innermost
+/// rim-top point is the edge; a circle fitted to the edge points (twice, the second time from the
+/// first fit's centre, outliers dropped) gives the centre. Never throws: a cloud that does not show
+/// the rim gives found = false and why.
 TubeRim FitTubeRim(const Cloud& cloud_Base, const Eigen::Vector3d& near_Base, double bore_radius_m,
                    double search_m, const TubeRimOptions& options = {});
 
