@@ -114,7 +114,6 @@ void ApplyArmAsBuilt(tinyxml2::XMLElement& root, const hw::RobotAsBuilt& as_buil
 struct ArmModel::Impl {
   internal::ModelPtr model;
   internal::DataPtr data;
-  int base_body = -1;
   int flange_site = -1;
   std::array<int, hw::kNumJoints> qpos_address{};
   std::array<int, hw::kNumJoints> joint_id{};
@@ -158,7 +157,7 @@ void ArmModel::Find(const std::filesystem::path& mjcf) {
     }
     return id;
   };
-  impl_->base_body = need(mjOBJ_BODY, "kr5_base", "body");
+  need(mjOBJ_BODY, "kr5_base", "body");  // the arm's base (FlangePose is in the model's world)
   impl_->flange_site = need(mjOBJ_SITE, "flange", "site");
   for (int i = 0; i < hw::kNumJoints; ++i) {
     const std::string name = "A" + std::to_string(i + 1);
@@ -182,9 +181,8 @@ hw::Pose ArmModel::FlangePose(const hw::Joints& q) {
     d->qpos[impl_->qpos_address[static_cast<std::size_t>(i)]] = q[i];
   }
   mj_kinematics(m, d);
-  const int b = impl_->base_body;
   const int s = impl_->flange_site;
-  (void)b;  // the model's world is the cell's base frame, the arm's own base lies in it
+  // The model's world is the cell's base frame; an arm as built has its real base in it.
   return internal::PoseFrom(d->site_xpos + 3 * s, d->site_xmat + 9 * s);
 }
 
