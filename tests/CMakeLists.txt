@@ -77,7 +77,25 @@ if(BINPICK_WITH_TWIN)
   target_include_directories(binpick_twin_tests PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}
                                                         ${PROJECT_SOURCE_DIR}/control/src ${PROJECT_SOURCE_DIR}/control/cli)
   target_compile_definitions(binpick_twin_tests PRIVATE BINPICK_WITH_TWIN=1)
-  gtest_discover_tests(binpick_twin_tests DISCOVERY_TIMEOUT 60 PROPERTIES LABELS twin)
+  # The long twin tests (whole boats, the calibration chain, a campaign, the hundred-pellet piles:
+  # ten seconds or more each here, minutes under a sanitizer) carry the label `long` instead:
+  # ci/sanitize leaves them out (-LE long), since each repeats code paths the shorter twin tests
+  # already run under the sanitizer. A new test of that kind belongs in this list.
+  set(binpick_long_twin_tests
+      CalibrateCommand.EachStepFindsTheTwinAsBuiltWithinTheTolerances
+      CampaignCommand.*
+      ClearCommand.ClearsASeeded20PelletBoatWithNothingLostAndNoCollision
+      ClearCommand.ClearsABoatOnTheCalibratedAsBuiltTwin
+      ClearCommand.WithFusionOnEveryScansPelletsAreWeighedAgainstTheImageAndTheBoatCleared
+      ClearFaults.APelletThatSlipsInTheCupJamsAtTheMouthAndIsTakenOutAndInsertedAgain
+      ClearFaults.APelletKnockedByAPickIsSeenInTheImageAndNotPickedWhereItWas
+      Seeds/HundredPelletPile.*)
+  list(JOIN binpick_long_twin_tests ":" binpick_long_filter)
+  gtest_discover_tests(binpick_twin_tests DISCOVERY_TIMEOUT 60 TEST_FILTER "-${binpick_long_filter}"
+                       PROPERTIES LABELS twin)
+  # (one label: gtest_discover_tests passes a list of them on as separate properties)
+  gtest_discover_tests(binpick_twin_tests DISCOVERY_TIMEOUT 60 TEST_FILTER "${binpick_long_filter}"
+                       PROPERTIES LABELS long)
 endif()
 
 # The executable itself, as a script sees it: exit code and output both checked
@@ -175,7 +193,7 @@ binpick_cli_test(krl_check_unresolved 1 "unresolved.src:9: unknown routine RSI_C
 add_test(NAME twin.krl_mutations
          COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/twin/krl_mutations.sh $<TARGET_FILE:binpick>
                  ${PROJECT_SOURCE_DIR}/krl ${CMAKE_CURRENT_BINARY_DIR}/krl_mutations)
-set_tests_properties(twin.krl_mutations PROPERTIES LABELS twin TIMEOUT 900)
+set_tests_properties(twin.krl_mutations PROPERTIES LABELS "twin;long" TIMEOUT 900)
 endif()
 
 # The operator's page in a real browser (tests/ui/browser.mjs): Debian's chromium, headless, driven
@@ -193,6 +211,8 @@ elseif(BINPICK_UI_BUILT AND BINPICK_CHROMIUM
     set_tests_properties(ui.browser.${ui_case} PROPERTIES LABELS browser TIMEOUT 900
                          ENVIRONMENT BINPICK_CHROMIUM=${BINPICK_CHROMIUM})
   endforeach()
+  # Each of these clears whole boats while the page watches (the label `long`, as above).
+  set_tests_properties(ui.browser.live ui.browser.control PROPERTIES LABELS "browser;long")
 elseif(DEFINED ENV{CI})
   message(FATAL_ERROR "binpick: the browser tests need node, control/ui/node_modules (npm ci) and "
                       "chromium; ci/setup installs them")

@@ -66,18 +66,28 @@ ClearObserver ClearPictures::Observer() {
   };
   o.tube_checked = [this](const hw::Image& image, const perception::TubeMouth& m,
                           const perception::ImageChange& change, bool clear) {
-    // The last view of the tube, and the changes in it (white) when it was not clear.
-    Write("tube_last_view.png", [&](const std::filesystem::path& f) { WriteTubePng(image, m, f); });
+    // The last view of the tube, and the changes in it (white) when it was not clear: kept, and
+    // written at Finish.
+    tube_last_view_ = image;
+    tube_last_mouth_ = m;
     if (!clear && !change.mask.empty()) {
-      hw::Image mask = image;
-      mask.pixels = change.mask;
-      Write("tube_change.png", [&](const std::filesystem::path& f) { hw::WriteGreyPng(mask, f); });
+      tube_last_change_ = image;
+      tube_last_change_.pixels = change.mask;
     }
   };
   return o;
 }
 
 void ClearPictures::Finish(bool success) {
+  if (!tube_last_view_.pixels.empty()) {
+    Write("tube_last_view.png", [&](const std::filesystem::path& f) {
+      WriteTubePng(tube_last_view_, tube_last_mouth_, f);
+    });
+  }
+  if (!tube_last_change_.pixels.empty()) {
+    Write("tube_change.png",
+          [&](const std::filesystem::path& f) { hw::WriteGreyPng(tube_last_change_, f); });
+  }
   if (last_cloud_.Size() == 0) return;
   Write("last_scan_detections.png", [&](const std::filesystem::path& f) {
     WriteDetectionPng(last_cloud_, last_detections_, config_, f);

@@ -45,7 +45,8 @@ class ClearPictures {
   ClearPictures& operator=(const ClearPictures&) = delete;
   /// Callbacks that write them as the run goes; `progress` is left for the caller.
   ClearObserver Observer();
-  /// At the end: the last scan's detections, and its cloud (last_scan.ply) unless `success`.
+  /// At the end: the last scan's detections, the tube's last view (and its last change), and the
+  /// last scan's cloud (last_scan.ply) unless `success`.
   void Finish(bool success);
   /// The pictures written, by file name.
   nlohmann::json List() const;
@@ -62,6 +63,11 @@ class ClearPictures {
   bool committed_ = false;
   perception::Cloud last_cloud_;
   perception::DetectResult last_detections_;
+  // The tube's last view (and its change mask when it was not clear), kept until Finish: a view
+  // comes with every drop, and encoding each as PNG cost a sixth of a twin's clearing.
+  hw::Image tube_last_view_;
+  perception::TubeMouth tube_last_mouth_;
+  hw::Image tube_last_change_;
 };
 
 /// A progress callback that writes the line `line` makes whenever a pellet was placed or a scan

@@ -2,6 +2,7 @@
 // a cell has (a cup that does not seal, a pellet dropped on the way, a pellet knocked by a pick, a
 // tube that is not where it should be, a camera that stops answering). The twin's ground truth
 // says where every pellet ended.
+#include <algorithm>
 #include <atomic>
 #include <cstring>
 #include <filesystem>
@@ -107,10 +108,15 @@ TEST(ClearCommand, ClearsASeeded20PelletBoatWithNothingLostAndNoCollision) {
   // scenes/cell.yaml leaves fusion off: nothing was weighed against the image.
   EXPECT_FALSE(r["fusion"]["on"].get<bool>());
   EXPECT_EQ(r["fusion"]["detections"].get<int>(), 0);
-  for (const char* picture : {"first_scan_detections.png", "first_image.png", "tube_mouth.png",
-                              "final_state.png", "final_overview.png"}) {
+  // The tube's last view is kept through the run and written once, at the end, with the rest.
+  for (const char* picture :
+       {"first_scan_detections.png", "first_image.png", "tube_mouth.png", "tube_last_view.png",
+        "last_scan_detections.png", "final_state.png", "final_overview.png"}) {
     EXPECT_TRUE(std::filesystem::exists(out / picture)) << picture;
+    EXPECT_NE(std::find(r["pictures"].begin(), r["pictures"].end(), picture), r["pictures"].end())
+        << picture;
   }
+  EXPECT_FALSE(std::filesystem::exists(out / "tube_change.png"));  // the mouth was always clear
   std::filesystem::remove_all(out);
 }
 
