@@ -156,7 +156,7 @@ if(BINPICK_WITH_TWIN)
   target_include_directories(binpick_bench SYSTEM PRIVATE ${PCL_INCLUDE_DIR})
   target_link_libraries(binpick_bench PRIVATE ${binpick_pcl_libraries} ${LZ4_LIBRARY}
                                               binpick::perception)
-  target_link_libraries(binpick_bench PRIVATE binpick::twin)
+  target_link_libraries(binpick_bench PRIVATE binpick::twin binpick_cli nlohmann_json::nlohmann_json)
   target_compile_definitions(binpick_bench PRIVATE BINPICK_SCENES_DIR="${BINPICK_SCENES_DIR}")
   target_include_directories(binpick_bench PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
 endif()

@@ -1,10 +1,18 @@
 // How fast the twin makes a boat: generate and settle a 100-pellet, 3-layer pile (issue target:
-// under 10 s wall), and how fast the twin runs with the arm moving over a settled pile
-// (real-time factor; target at least 10x), with the pile asleep and, as the baseline, awake.
+// under 10 s wall), how fast the twin runs with the arm moving over a settled pile (real-time
+// factor; target at least 10x), with the pile asleep and, as the baseline, awake, and a whole
+// clearing of a 60-pellet boat as `binpick clear` runs it (simulated seconds per wall second).
 #include <chrono>
+#include <filesystem>
+#include <fstream>
+#include <sstream>
+#include <string>
 
 #include <benchmark/benchmark.h>
+#include <nlohmann/json.hpp>
+#include <unistd.h>
 
+#include <binpick/control/cli.hpp>
 #include <binpick/hw/cell_config.hpp>
 #include <binpick/twin/cell_world.hpp>
 #include <binpick/twin/sim_robot.hpp>
@@ -88,6 +96,40 @@ BENCHMARK(BM_ArmOverSleepingPile)->Unit(benchmark::kMillisecond)->Iterations(1);
 BENCHMARK(BM_ArmOverAwakePile)->Unit(benchmark::kMillisecond)->Iterations(1);
 const RatioOf kSleepingVsAwake("BM_ArmOverSleepingPile/iterations:1",
                                "BM_ArmOverAwakePile/iterations:1");
+
+// `binpick clear` of the demo's boat (60 pellets, 3 layers, seed 1; scenes/cell.yaml), in this
+// process: the time is wall time; sim_s the clearing's simulated time, rtf their ratio (issue
+// 22's target: at least 20), s_per_pellet the cycle.
+void BM_ClearBoat60(benchmark::State& state) {
+  const std::filesystem::path out = std::filesystem::temp_directory_path() /
+                                    ("binpick_bench_clear_" + std::to_string(::getpid()));
+  double simulated_s = 0.0;
+  double wall_s = 0.0;
+  double cycle_s = 0.0;
+  for (auto _ : state) {
+    std::ostringstream out_text;
+    std::ostringstream err_text;
+    const int code =
+        control::RunCli({"clear", "--config", BINPICK_SCENES_DIR "/cell.yaml", "--pellets", "60",
+                         "--layers", "3", "--seed", "1", "--report", out.string()},
+                        out_text, err_text);
+    std::ifstream in(out / "report.json");
+    if (code != 0 || !in) {
+      state.SkipWithError(("binpick clear failed: " + err_text.str()).c_str());
+      break;
+    }
+    const nlohmann::json r = nlohmann::json::parse(in);
+    if (!r.value("cleared", false)) state.SkipWithError("the boat was not cleared");
+    simulated_s = r.at("sim_time_s").get<double>();
+    wall_s = r.at("wall_time_s").get<double>();
+    cycle_s = r.at("cycle_time_s_mean").get<double>();
+  }
+  std::filesystem::remove_all(out);
+  state.counters["sim_s"] = simulated_s;
+  state.counters["rtf"] = wall_s > 0.0 ? simulated_s / wall_s : 0.0;
+  state.counters["s_per_pellet"] = cycle_s;
+}
+BENCHMARK(BM_ClearBoat60)->Unit(benchmark::kMillisecond)->Iterations(1);
 
 }  // namespace
 }  // namespace binpick::bench

@@ -67,8 +67,24 @@ void CellWorld::Impl::Sleep(Pellet& p) {
     m->body_invweight0[2 * p.body + j] = p.body_invweight[static_cast<std::size_t>(j)] / k;
   for (int j = 0; j < 6; ++j)
     m->dof_invweight0[p.dof + j] = p.dof_invweight[static_cast<std::size_t>(j)] / k;
-  // Held up against gravity: it rests on nothing, since it touches nothing fixed or asleep.
-  for (int j = 0; j < 3; ++j) data->xfrc_applied[6 * p.body + j] = -m->opt.gravity[j] * p.mass * k;
+  // Held up against gravity: it rests on nothing, since it touches nothing fixed or asleep. The
+  // force goes straight onto its free joint's dofs (world-frame force at the body's origin, and
+  // the moment of the centre of mass's offset in the body's frame): as an applied body force
+  // (xfrc_applied) MuJoCo turned it into joint forces through a Jacobian over every dof, each
+  // step, for each sleeping pellet - a seventh of a clearing's time.
+  const Eigen::Vector3d force =
+      -p.mass * k * Eigen::Vector3d(m->opt.gravity[0], m->opt.gravity[1], m->opt.gravity[2]);
+  const Eigen::Vector3d offset(data->xipos[3 * p.body] - data->xpos[3 * p.body],
+                               data->xipos[3 * p.body + 1] - data->xpos[3 * p.body + 1],
+                               data->xipos[3 * p.body + 2] - data->xpos[3 * p.body + 2]);
+  Eigen::Matrix3d R_WorldBody;
+  for (int r = 0; r < 3; ++r)
+    for (int c = 0; c < 3; ++c) R_WorldBody(r, c) = data->xmat[9 * p.body + 3 * r + c];
+  const Eigen::Vector3d moment_Body = R_WorldBody.transpose() * offset.cross(force);
+  for (int j = 0; j < 3; ++j) {
+    data->qfrc_applied[p.dof + j] = force[j];
+    data->qfrc_applied[p.dof + 3 + j] = moment_Body[j];
+  }
   std::copy_n(data->qpos + p.qpos, 7, p.rest.begin());
   std::fill_n(data->qvel + p.dof, 6, 0.0);
   SetCategory(p, kAsleepBit, kAsleepAffinity);
@@ -85,7 +101,7 @@ void CellWorld::Impl::Wake(Pellet& p) {
     m->body_invweight0[2 * p.body + j] = p.body_invweight[static_cast<std::size_t>(j)];
   for (int j = 0; j < 6; ++j)
     m->dof_invweight0[p.dof + j] = p.dof_invweight[static_cast<std::size_t>(j)];
-  std::fill_n(data->xfrc_applied + 6 * p.body, 6, 0.0);
+  std::fill_n(data->qfrc_applied + p.dof, 6, 0.0);
   SetCategory(p, kAwakeBit, kAwakeAffinity);
   p.asleep = false;
   p.calm_checks = 0;

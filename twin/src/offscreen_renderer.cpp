@@ -26,11 +26,15 @@ struct OffscreenRenderer::Impl {
   }
 };
 
-OffscreenRenderer::OffscreenRenderer(const mjModel* model, int width, int height)
+OffscreenRenderer::OffscreenRenderer(const mjModel* model, int width, int height, int stacks)
     : impl_(std::make_unique<Impl>()) {
   if (width < 1 || height < 1 || width > 8192 || height > 8192) {
     throw Error("twin: a picture must be 1 to 8192 pixels each way, got " + std::to_string(width) +
                 " x " + std::to_string(height));
+  }
+  if (stacks < 0 || stacks > 256) {
+    throw Error("twin: a renderer's shapes take 1 to 256 stacks (0: the model's), got " +
+                std::to_string(stacks));
   }
   Impl& r = *impl_;
   r.width = width;
@@ -43,15 +47,19 @@ OffscreenRenderer::OffscreenRenderer(const mjModel* model, int width, int height
   mjv_makeScene(model, &r.scene, 2000);
   r.scene_made = true;
   mjr_defaultContext(&r.context);
-  // The offscreen buffer's size comes from the model's visual settings: make it ours.
+  // The offscreen buffer's size and the shapes' subdivisions come from the model's visual
+  // settings, read when the context is made: make them ours for that call.
   mjModel* m = const_cast<mjModel*>(model);
   const int old_width = m->vis.global.offwidth;
   const int old_height = m->vis.global.offheight;
+  const int old_stacks = m->vis.quality.numstacks;
   m->vis.global.offwidth = width;
   m->vis.global.offheight = height;
+  if (stacks > 0) m->vis.quality.numstacks = stacks;
   mjr_makeContext(model, &r.context, mjFONTSCALE_100);
   m->vis.global.offwidth = old_width;
   m->vis.global.offheight = old_height;
+  m->vis.quality.numstacks = old_stacks;
   r.context_made = true;
   if (r.context.offWidth < width || r.context.offHeight < height) {
     throw Error("twin: the renderer got a " + std::to_string(r.context.offWidth) + " x " +

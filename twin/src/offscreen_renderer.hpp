@@ -20,7 +20,10 @@ struct RgbImage {
 class OffscreenRenderer {
  public:
   /// Throws binpick::Error when OSMesa or MuJoCo cannot make a context of that size.
-  OffscreenRenderer(const mjModel* model, int width, int height);
+  /// `stacks`: the subdivisions of MuJoCo's built-in shapes along their axes (0: the model's
+  /// own, vis.quality.numstacks). A cylinder's or a box's side is straight along its axis, so
+  /// one stack draws it exactly; spheres, capsules and ellipsoids need the model's.
+  OffscreenRenderer(const mjModel* model, int width, int height, int stacks = 0);
   ~OffscreenRenderer();
   OffscreenRenderer(const OffscreenRenderer&) = delete;
   OffscreenRenderer& operator=(const OffscreenRenderer&) = delete;

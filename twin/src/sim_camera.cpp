@@ -1,5 +1,7 @@
 #include <algorithm>
+#include <array>
 #include <cmath>
+#include <cstdint>
 #include <mutex>
 #include <string>
 
@@ -42,21 +44,101 @@ Eigen::Vector2d Undistort(const Eigen::Vector2d& distorted, const std::array<dou
   return p;
 }
 
-// A standard normal pair from a 64-bit counter (splitmix64, Box-Muller): noise that depends on
-// the seed, the frame and the pixel only, and costs a few nanoseconds.
+// splitmix64: the seed, the frame and the pixel make the noise, and nothing else does.
 std::uint64_t Mix(std::uint64_t z) {
   z += 0x9E3779B97F4A7C15ull;
   z = (z ^ (z >> 30)) * 0xBF58476D1CE4E5B9ull;
   z = (z ^ (z >> 27)) * 0x94D049BB133111EBull;
   return z ^ (z >> 31);
 }
-std::pair<double, double> GaussianPair(std::uint64_t key) {
-  const std::uint64_t a = Mix(key);
-  const std::uint64_t b = Mix(a);
-  const double u1 = (static_cast<double>(a >> 11) + 0.5) * 0x1.0p-53;
-  const double u2 = static_cast<double>(b >> 11) * 0x1.0p-53;
-  const double r = std::sqrt(-2.0 * std::log(u1));
-  return {r * std::cos(6.283185307179586 * u2), r * std::sin(6.283185307179586 * u2)};
+
+// The standard normal's quantiles at (k + 1/2) / 65536: a 16-bit draw indexes it, so that one
+// 64-bit hash gives four pixels their noise without a logarithm or a sine (Box-Muller cost a
+// third of a frame). The tails stop at 4.4 sigma, past which a sensor's 8 bits see nothing.
+const std::array<float, 65536>& NormalQuantiles() {
+  static const std::array<float, 65536> table = [] {
+    std::array<float, 65536> q{};
+    for (std::size_t k = 0; k < q.size(); ++k) {
+      const double p = (static_cast<double>(k) + 0.5) / static_cast<double>(q.size());
+      // Acklam's rational approximation, then Newton steps on the normal's distribution.
+      const double lo = 0.02425;
+      double x = 0.0;
+      if (p < lo || p > 1.0 - lo) {
+        const double t = std::sqrt(-2.0 * std::log(p < lo ? p : 1.0 - p));
+        x = (((((-7.784894002430293e-03 * t - 3.223964580411365e-01) * t - 2.400758277161838e+00) *
+                   t -
+               2.549732539343734e+00) *
+                  t +
+              4.374664141464968e+00) *
+                 t +
+             2.938163982698783e+00) /
+            ((((7.784695709041462e-03 * t + 3.224671290700398e-01) * t + 2.445134137142996e+00) *
+                  t +
+              3.754408661907416e+00) *
+                 t +
+             1.0);
+        if (p > 1.0 - lo) x = -x;
+      } else {
+        const double u = p - 0.5;
+        const double r = u * u;
+        x = (((((-3.969683028665376e+01 * r + 2.209460984245205e+02) * r - 2.759285104469687e+02) *
+                   r +
+               1.383577518672690e+02) *
+                  r -
+              3.066479806614716e+01) *
+                 r +
+             2.506628277459239e+00) *
+            u /
+            (((((-5.447609879822406e+01 * r + 1.615858368580409e+02) * r - 1.556989798598866e+02) *
+                   r +
+               6.680131188771972e+01) *
+                  r -
+              1.328068155288572e+01) *
+                 r +
+             1.0);
+      }
+      for (int i = 0; i < 2; ++i) {
+        const double cdf = 0.5 * std::erfc(-x / std::sqrt(2.0));
+        const double pdf = std::exp(-0.5 * x * x) / std::sqrt(2.0 * 3.141592653589793);
+        x -= (cdf - p) / pdf;
+      }
+      q[k] = static_cast<float>(x);
+    }
+    return q;
+  }();
+  return table;
+}
+
+// What MuJoCo's scene update reads of the world (with the camera's options: no contacts,
+// forces, tendons or skins drawn), copied into `to`: the positions and orientations the last
+// step computed, as they are. mj_copyData copied all of mjData, its solver stack of a few hundred
+// MB included, at every grab: a twentieth of a clearing's time.
+void CopyForRendering(const mjModel* m, const mjData* from, mjData* to) {
+  auto copy = [](const mjtNum* src, mjtNum* dst, int n) {
+    if (n > 0) std::copy_n(src, n, dst);
+  };
+  to->time = from->time;
+  copy(from->qpos, to->qpos, m->nq);
+  copy(from->mocap_pos, to->mocap_pos, 3 * m->nmocap);
+  copy(from->mocap_quat, to->mocap_quat, 4 * m->nmocap);
+  copy(from->xpos, to->xpos, 3 * m->nbody);
+  copy(from->xquat, to->xquat, 4 * m->nbody);
+  copy(from->xmat, to->xmat, 9 * m->nbody);
+  copy(from->xipos, to->xipos, 3 * m->nbody);
+  copy(from->ximat, to->ximat, 9 * m->nbody);
+  copy(from->geom_xpos, to->geom_xpos, 3 * m->ngeom);
+  copy(from->geom_xmat, to->geom_xmat, 9 * m->ngeom);
+  copy(from->site_xpos, to->site_xpos, 3 * m->nsite);
+  copy(from->site_xmat, to->site_xmat, 9 * m->nsite);
+  copy(from->cam_xpos, to->cam_xpos, 3 * m->ncam);
+  copy(from->cam_xmat, to->cam_xmat, 9 * m->ncam);
+  copy(from->light_xpos, to->light_xpos, 3 * m->nlight);
+  copy(from->light_xdir, to->light_xdir, 3 * m->nlight);
+  copy(from->subtree_com, to->subtree_com, 3 * m->nbody);
+  to->ncon = 0;
+  to->ne = 0;
+  to->nf = 0;
+  to->nefc = 0;
 }
 
 }  // namespace
@@ -138,8 +220,19 @@ void SimulatedCamera::OnConfigure() {
     r.map_u[i] = static_cast<float>(0.5 * r.render_width - 0.5 + r.render_focal * rays[i].x());
     r.map_v[i] = static_cast<float>(0.5 * r.render_height - 0.5 + r.render_focal * rays[i].y());
   }
-  r.renderer = std::make_unique<internal::OffscreenRenderer>(internal::WorldAccess::Model(world_),
-                                                             r.render_width, r.render_height);
+  // MuJoCo draws each built-in shape in vis.quality.numstacks rings along its axis (16): a
+  // pellet's straight side as 16 identical rings, a frame's geometry many times what it shows.
+  // One ring draws cylinders and boxes exactly; the arm's capsules get 4 (domed ends of a few
+  // rings each); spheres and ellipsoids (targets, markers) keep the model's.
+  const mjModel* model = internal::WorldAccess::Model(world_);
+  int stacks = options_.markers.empty() ? 1 : 0;
+  for (int g = 0; g < model->ngeom && stacks != 0; ++g) {
+    const int type = model->geom_type[g];
+    if (type == mjGEOM_SPHERE || type == mjGEOM_ELLIPSOID) stacks = 0;
+    if (type == mjGEOM_CAPSULE) stacks = 4;
+  }
+  r.renderer =
+      std::make_unique<internal::OffscreenRenderer>(model, r.render_width, r.render_height, stacks);
   r.snapshot.reset(mj_makeData(internal::WorldAccess::Model(world_)));
   if (!r.snapshot) throw Error("camera: MuJoCo cannot allocate the data for a snapshot");
 }
@@ -189,7 +282,7 @@ hw::Image SimulatedCamera::Grab(std::chrono::milliseconds /*timeout*/) {
   double time_s = 0.0;
   {
     std::lock_guard lock(world_.Mutex());
-    mj_copyData(d, m, internal::WorldAccess::Data(world_));
+    CopyForRendering(m, internal::WorldAccess::Data(world_), d);
     X_BC = X_BaseCamera();
     time_s = world_.Time();
   }
@@ -275,11 +368,15 @@ hw::Image SimulatedCamera::Grab(std::chrono::milliseconds /*timeout*/) {
     const double dn = electrons / well * 255.0 * gain;
     return static_cast<std::uint8_t>(std::min(255.0, dn + 0.5));
   };
-  // Pixels in pairs: one Box-Muller draw gives both their noise.
-  for (std::size_t i = 0; i < n; i += 2) {
-    const auto [z0, z1] = options_.noise ? GaussianPair(frame_key + i) : std::pair{0.0, 0.0};
-    image.pixels[i] = to_dn(sample(i), z0);
-    if (i + 1 < n) image.pixels[i + 1] = to_dn(sample(i + 1), z1);
+  // Pixels in fours: one hash gives each its 16-bit draw of the noise.
+  const std::array<float, 65536>& quantiles = NormalQuantiles();
+  for (std::size_t i = 0; i < n; i += 4) {
+    const std::uint64_t h = options_.noise ? Mix(frame_key + i) : 0;
+    for (std::size_t j = i; j < std::min(n, i + 4); ++j) {
+      const double z =
+          options_.noise ? quantiles[static_cast<std::uint16_t>(h >> (16 * (j - i)))] : 0.0;
+      image.pixels[j] = to_dn(sample(j), z);
+    }
   }
   return image;
 }
