@@ -47,6 +47,17 @@ struct ClearArgs : PileArgs {
   UiArgs ui;
 };
 
+// Pellets still in the boat or on the cup, by where the twin has them (the caller holds the
+// world's lock). Not CellWorld::Truth: its visible fractions cast rays it would throw away.
+int PelletsLeft(const twin::CellWorld& world) {
+  int left = 0;
+  for (int i = 0; i < world.PelletCount(); ++i) {
+    const twin::PelletLocation l = world.Location(i);
+    if (l == twin::PelletLocation::kBoat || l == twin::PelletLocation::kHeld) ++left;
+  }
+  return left;
+}
+
 int Clear(CliContext& ctx, const ClearArgs& a) {
   hw::CellConfig cfg = hw::LoadCellConfig(a.config);
   if (a.fusion) cfg.perception.fusion = *a.fusion;
@@ -106,9 +117,7 @@ int Clear(CliContext& ctx, const ClearArgs& a) {
     double sim = 0.0;
     {
       std::lock_guard lock(cell->world.Mutex());  // the KUKA twin's controller steps it
-      for (const twin::PelletTruth& t : cell->world.Truth())
-        if (t.location == twin::PelletLocation::kBoat || t.location == twin::PelletLocation::kHeld)
-          ++left;
+      left = PelletsLeft(cell->world);
       sim = cell->world.Time() - sim0;
     }
     const double rate = sim > 0 ? r.pellets_removed / sim * 3600 : 0.0;
@@ -126,11 +135,7 @@ int Clear(CliContext& ctx, const ClearArgs& a) {
   if (ui) {
     observer = ui->Bridge().Wrap(std::move(observer), [&] {
       std::lock_guard lock(cell->world.Mutex());  // the KUKA twin's controller steps it
-      int left = 0;
-      for (const twin::PelletTruth& t : cell->world.Truth())
-        if (t.location == twin::PelletLocation::kBoat || t.location == twin::PelletLocation::kHeld)
-          ++left;
-      return left;
+      return PelletsLeft(cell->world);
     });
   }
   CellController controller(cfg, {cell->Robot(), cell->Camera(), cell->Scanner()}, ClearOptions{},

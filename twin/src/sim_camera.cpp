@@ -4,6 +4,7 @@
 #include <cstdint>
 #include <mutex>
 #include <string>
+#include <thread>
 
 #include <binpick/hw/errors.hpp>
 #include <binpick/twin/sim_camera.hpp>
@@ -368,16 +369,24 @@ hw::Image SimulatedCamera::Grab(std::chrono::milliseconds /*timeout*/) {
     const double dn = electrons / well * 255.0 * gain;
     return static_cast<std::uint8_t>(std::min(255.0, dn + 0.5));
   };
-  // Pixels in fours: one hash gives each its 16-bit draw of the noise.
+  // Pixels in fours: one hash gives each its 16-bit draw of the noise. Each pixel's value
+  // depends on its index alone, so the rows are split between this thread and one more (the
+  // grab waits for both): the same image, in half the time on two cores.
   const std::array<float, 65536>& quantiles = NormalQuantiles();
-  for (std::size_t i = 0; i < n; i += 4) {
-    const std::uint64_t h = options_.noise ? Mix(frame_key + i) : 0;
-    for (std::size_t j = i; j < std::min(n, i + 4); ++j) {
-      const double z =
-          options_.noise ? quantiles[static_cast<std::uint16_t>(h >> (16 * (j - i)))] : 0.0;
-      image.pixels[j] = to_dn(sample(j), z);
+  auto pixels = [&](std::size_t begin, std::size_t end) {
+    for (std::size_t i = begin; i < end; i += 4) {
+      const std::uint64_t h = options_.noise ? Mix(frame_key + i) : 0;
+      for (std::size_t j = i; j < std::min(end, i + 4); ++j) {
+        const double z =
+            options_.noise ? quantiles[static_cast<std::uint16_t>(h >> (16 * (j - i)))] : 0.0;
+        image.pixels[j] = to_dn(sample(j), z);
+      }
     }
-  }
+  };
+  const std::size_t half = (n / 2) & ~std::size_t{3};  // a multiple of 4: the same groups of four
+  std::thread other(pixels, half, n);
+  pixels(0, half);
+  other.join();
   return image;
 }
 
