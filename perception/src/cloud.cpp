@@ -68,6 +68,13 @@ Cloud AssembleCloud(const std::vector<hw::Profile>& profiles, const hw::PoseHist
       std::chrono::duration_cast<hw::Timestamp>(calibration.scanner_time_offset);
   std::optional<hw::Timestamp> last_stamp;
   std::optional<std::uint32_t> last_counter;
+  // Room for every point at once: grown point by point, a full scan's vectors were copied a
+  // dozen times over and each new page faulted in (a fifth of perception's time).
+  std::size_t most = 0;
+  for (const hw::Profile& profile : profiles) most += profile.points.size();
+  cloud.points_m.reserve(most);
+  cloud.intensity.reserve(most);
+  cloud.profile.reserve(most);
   for (std::size_t k = 0; k < profiles.size(); ++k) {
     const hw::Profile& profile = profiles[k];
     if (last_counter) {

@@ -33,20 +33,28 @@ HeightMap MakeHeightMap(const Cloud& cloud, const hw::BoatConfig& boat, const De
   // would shift the fitted ends by tenths of a millimetre.
   m.xy.assign(n, Eigen::Vector2f(kEmpty, kEmpty));
   const Eigen::Isometry3f X_BoatBase = boat.X_BaseBoat.inverse().cast<float>();
+  const Eigen::Matrix3f R = X_BoatBase.linear();
+  const Eigen::Vector3f t = X_BoatBase.translation();
+  const float inverse_cell = static_cast<float>(1.0 / m.cell);
+  const float x0 = static_cast<float>(m.x0);
+  const float y0 = static_cast<float>(m.y0);
+  const float floor_z = static_cast<float>(o.floor_clearance_m);
+  const float w = static_cast<float>(m.w);
+  const float h = static_cast<float>(m.h);
   for (const Eigen::Vector3f& p : cloud.points_m) {
-    if (!p.allFinite()) continue;
-    const Eigen::Vector3f q = X_BoatBase * p;
-    if (q.z() < o.floor_clearance_m) continue;  // the floor
-    // In double and range-checked before the cast: a wild point must not overflow an int.
-    const double fu = std::floor((q.x() - m.x0) / m.cell);
-    const double fv = std::floor((q.y() - m.y0) / m.cell);
-    if (!(fu >= 0 && fv >= 0 && fu < m.w && fv < m.h)) continue;  // outside the interior
-    const int u = static_cast<int>(fu);
-    const int v = static_cast<int>(fv);
-    float& cell = m.z[m.Index(u, v)];
-    if (std::isnan(cell) || q.z() > cell) {
-      cell = q.z();
-      m.xy[m.Index(u, v)] = q.head<2>();
+    // Every test is written so that NaN fails it, and an infinite coordinate makes another one
+    // NaN or out of range: no point that is not finite gets past them.
+    const float z = R.row(2).dot(p) + t.z();
+    if (!(z >= floor_z)) continue;  // the floor
+    const float fu = (R.row(0).dot(p) + t.x() - x0) * inverse_cell;
+    const float fv = (R.row(1).dot(p) + t.y() - y0) * inverse_cell;
+    // Range-checked before the cast: a wild point must not overflow an int.
+    if (!(fu >= 0.0f && fv >= 0.0f && fu < w && fv < h)) continue;  // outside the interior
+    const std::size_t i = m.Index(static_cast<int>(fu), static_cast<int>(fv));
+    float& cell = m.z[i];
+    if (!(z <= cell)) {  // an empty cell (NaN) or a higher point
+      cell = z;
+      m.xy[i] = Eigen::Vector2f(R.row(0).dot(p) + t.x(), R.row(1).dot(p) + t.y());
     }
   }
   // The sweep leaves a profile every v / rate along it (0.5 mm at 50 mm/s and 100 Hz): columns

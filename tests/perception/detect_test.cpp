@@ -202,6 +202,21 @@ TEST(Detect, BadScansGiveNothingAndSayWhy) {
   const DetectResult with_nans = Detect(cloud, Boat(), kPellet);
   ASSERT_EQ(with_nans.detections.size(), 1u);
   EXPECT_TRUE(with_nans.detections[0].centre_Base.allFinite());
+  // So are points with one coordinate infinite (either sign, any of the three): one on top of
+  // the pellet, where a height of +inf would otherwise win its cell.
+  Cloud with_infinities = ScanFromAbove({t});
+  const float inf = std::numeric_limits<float>::infinity();
+  for (std::size_t i = 0; i < with_infinities.Size(); i += 40) {
+    Eigen::Vector3f& p = with_infinities.points_m[i];
+    p[static_cast<int>((i / 40) % 3)] = (i / 120) % 2 ? inf : -inf;
+  }
+  with_infinities.points_m.emplace_back(0.760f, -0.005f, inf);  // above the pellet
+  with_infinities.intensity.push_back(1);
+  with_infinities.profile.push_back(0);
+  const DetectResult r_inf = Detect(with_infinities, Boat(), kPellet);
+  ASSERT_EQ(r_inf.detections.size(), 1u);
+  EXPECT_TRUE(r_inf.detections[0].centre_Base.allFinite());
+  EXPECT_LT((r_inf.detections[0].centre_Base - with_nans.detections[0].centre_Base).norm(), 2e-4);
   // Only the floor: nothing, with a reason.
   EXPECT_FALSE(Detect(ScanFromAbove({}), Boat(), kPellet).empty_reason.empty());
 }
