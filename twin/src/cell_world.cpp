@@ -272,9 +272,9 @@ void CellWorld::Impl::UpdateSleep(bool check_rest) {
     // The robot's distance decides something every step for a sleeping pellet, and only at a
     // check for an awake one.
     if (!p.asleep && !(check_rest && p.calm_checks >= calm_checks_to_sleep)) continue;
+    if (p.retired) continue;  // in the collector: nothing reaches it any more
     const Eigen::Vector3d c = Centre(p);
     const bool robot_near = RobotDistance(c) < PelletHalfDiagonal(config.pellet) + robot_reach;
-    if (p.retired) continue;
     if (p.asleep) {
       bool wake = robot_near;
       for (std::size_t k = 0; !wake && k < moving.size(); ++k)
