@@ -43,7 +43,8 @@ class ClearPictures {
   ~ClearPictures();
   ClearPictures(const ClearPictures&) = delete;
   ClearPictures& operator=(const ClearPictures&) = delete;
-  /// Callbacks that write them as the run goes; `progress` is left for the caller.
+  /// Callbacks that write them as the run goes (the tube's last view is kept and written at
+  /// Finish); `progress` is left for the caller.
   ClearObserver Observer();
   /// At the end: the last scan's detections, the tube's last view (and its last change), and the
   /// last scan's cloud (last_scan.ply) unless `success`.

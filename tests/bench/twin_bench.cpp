@@ -99,7 +99,9 @@ const RatioOf kSleepingVsAwake("BM_ArmOverSleepingPile/iterations:1",
 
 // `binpick clear` of the demo's boat (60 pellets, 3 layers, seed 1; scenes/cell.yaml), in this
 // process: the time is wall time; sim_s the clearing's simulated time, rtf their ratio (issue
-// 22's target: at least 20), s_per_pellet the cycle.
+// 22's target: at least 20), s_per_pellet the cycle. The wall time is the command's
+// (report.json's wall_time_s), making and settling the pile included: rtf is
+// on the low side of the clearing's own.
 void BM_ClearBoat60(benchmark::State& state) {
   const std::filesystem::path out = std::filesystem::temp_directory_path() /
                                     ("binpick_bench_clear_" + std::to_string(::getpid()));

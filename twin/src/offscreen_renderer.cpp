@@ -32,8 +32,8 @@ OffscreenRenderer::OffscreenRenderer(const mjModel* model, int width, int height
     throw Error("twin: a picture must be 1 to 8192 pixels each way, got " + std::to_string(width) +
                 " x " + std::to_string(height));
   }
-  if (stacks < 0 || stacks > 256) {
-    throw Error("twin: a renderer's shapes take 1 to 256 stacks (0: the model's), got " +
+  if (stacks < 0 || stacks == 1 || stacks > 256) {
+    throw Error("twin: a renderer's shapes take 2 to 256 stacks (0: the model's), got " +
                 std::to_string(stacks));
   }
   Impl& r = *impl_;

@@ -21,8 +21,10 @@ class OffscreenRenderer {
  public:
   /// Throws binpick::Error when OSMesa or MuJoCo cannot make a context of that size.
   /// `stacks`: the subdivisions of MuJoCo's built-in shapes along their axes (0: the model's
-  /// own, vis.quality.numstacks). A cylinder's or a box's side is straight along its axis, so
-  /// one stack draws it exactly; spheres, capsules and ellipsoids need the model's.
+  /// own, vis.quality.numstacks), at least 2 (a cylinder's caps get half as many rings, and
+  /// none would leave them undrawable). A cylinder's or a box's side is straight along its axis:
+  /// 2 draw its shape (the lighting, computed per vertex, is coarser along it); spheres,
+  /// capsules and ellipsoids need more.
   OffscreenRenderer(const mjModel* model, int width, int height, int stacks = 0);
   ~OffscreenRenderer();
   OffscreenRenderer(const OffscreenRenderer&) = delete;

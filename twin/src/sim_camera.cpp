@@ -55,7 +55,7 @@ std::uint64_t Mix(std::uint64_t z) {
 
 // The standard normal's quantiles at (k + 1/2) / 65536: a 16-bit draw indexes it, so that one
 // 64-bit hash gives four pixels their noise without a logarithm or a sine (Box-Muller cost a
-// third of a frame). The tails stop at 4.4 sigma, past which a sensor's 8 bits see nothing.
+// third of a frame). The tails stop at 4.3 sigma, past which a sensor's 8 bits see nothing.
 const std::array<float, 65536>& NormalQuantiles() {
   static const std::array<float, 65536> table = [] {
     std::array<float, 65536> q{};
@@ -111,9 +111,9 @@ const std::array<float, 65536>& NormalQuantiles() {
 }
 
 // What MuJoCo's scene update reads of the world (with the camera's options: no contacts,
-// forces, tendons or skins drawn), copied into `to`: the positions and orientations the last
-// step computed, as they are. mj_copyData copied all of mjData, its solver stack of a few hundred
-// MB included, at every grab: a twentieth of a clearing's time.
+// forces, sites, tendons, skins or rangefinders drawn), copied into `to`: the positions and
+// orientations the last step computed, as they are. mj_copyData copied all of mjData, its solver
+// stack of a few hundred MB included, at every grab: a twentieth of a clearing's time.
 void CopyForRendering(const mjModel* m, const mjData* from, mjData* to) {
   auto copy = [](const mjtNum* src, mjtNum* dst, int n) {
     if (n > 0) std::copy_n(src, n, dst);
@@ -221,12 +221,14 @@ void SimulatedCamera::OnConfigure() {
     r.map_u[i] = static_cast<float>(0.5 * r.render_width - 0.5 + r.render_focal * rays[i].x());
     r.map_v[i] = static_cast<float>(0.5 * r.render_height - 0.5 + r.render_focal * rays[i].y());
   }
-  // MuJoCo draws each built-in shape in vis.quality.numstacks rings along its axis (16): a
-  // pellet's straight side as 16 identical rings, a frame's geometry many times what it shows.
-  // One ring draws cylinders and boxes exactly; the arm's capsules get 4 (domed ends of a few
-  // rings each); spheres and ellipsoids (targets, markers) keep the model's.
+  // MuJoCo draws each built-in shape in vis.quality.numstacks rings along its axis (16), a
+  // cylinder's end caps in half as many: a pellet's straight side as 16 identical rings, a
+  // frame's geometry many times what it shows. Two draw cylinders and boxes (one ring a side,
+  // one per cap; one would leave the caps with none); the arm's capsules get 4 (domed ends of
+  // two rings each); spheres and ellipsoids (targets, markers) keep the model's. Sites are not
+  // drawn (see Grab).
   const mjModel* model = internal::WorldAccess::Model(world_);
-  int stacks = options_.markers.empty() ? 1 : 0;
+  int stacks = options_.markers.empty() ? 2 : 0;
   for (int g = 0; g < model->ngeom && stacks != 0; ++g) {
     const int type = model->geom_type[g];
     if (type == mjGEOM_SPHERE || type == mjGEOM_ELLIPSOID) stacks = 0;
@@ -306,7 +308,12 @@ hw::Image SimulatedCamera::Grab(std::chrono::milliseconds /*timeout*/) {
 
   mjvOption option;
   mjv_defaultOption(&option);
-  for (int g = 0; g < mjNGROUP; ++g) option.geomgroup[g] = 0;
+  // What a camera sees: the geoms of these groups, and neither sites nor tendons, skins or
+  // rangefinder rays (MuJoCo's aids, on by default; nor are their data copied for the render).
+  for (int g = 0; g < mjNGROUP; ++g) option.geomgroup[g] = option.sitegroup[g] = 0;
+  option.flags[mjVIS_TENDON] = 0;
+  option.flags[mjVIS_SKIN] = 0;
+  option.flags[mjVIS_RANGEFINDER] = 0;
   option.geomgroup[internal::kFixedGroup] = 1;
   option.geomgroup[internal::kRobotGroup] = 1;
   option.geomgroup[internal::kPelletGroup] = 1;
@@ -370,8 +377,8 @@ hw::Image SimulatedCamera::Grab(std::chrono::milliseconds /*timeout*/) {
     return static_cast<std::uint8_t>(std::min(255.0, dn + 0.5));
   };
   // Pixels in fours: one hash gives each its 16-bit draw of the noise. Each pixel's value
-  // depends on its index alone, so the rows are split between this thread and one more (the
-  // grab waits for both): the same image, in half the time on two cores.
+  // depends on its index alone, so the pixels are split in two halves, one on another thread
+  // (the grab waits for both): the same image, sooner on two cores.
   const std::array<float, 65536>& quantiles = NormalQuantiles();
   auto pixels = [&](std::size_t begin, std::size_t end) {
     for (std::size_t i = begin; i < end; i += 4) {
