@@ -120,9 +120,15 @@ double CellWorld::Impl::RobotDistance(const Eigen::Vector3d& c) const {
   for (const int g : robot_geoms) {
     const Eigen::Vector3d centre(d->geom_xpos[3 * g], d->geom_xpos[3 * g + 1],
                                  d->geom_xpos[3 * g + 2]);
-    double distance = 0.0;
     const int type = m->geom_type[g];
-    if (type == mjGEOM_CAPSULE || type == mjGEOM_CYLINDER) {
+    const bool round = type == mjGEOM_CAPSULE || type == mjGEOM_CYLINDER;
+    // What is measured below lies within a sphere about the centre (for a cylinder, the capsule
+    // it is measured as): no nearer than that sphere, it cannot be the nearest (most of the arm,
+    // for most pellets, at every step). The same distance comes out, sooner.
+    const double bound = round ? m->geom_size[3 * g + 1] + m->geom_size[3 * g] : m->geom_rbound[g];
+    if ((c - centre).norm() - bound >= nearest) continue;
+    double distance = 0.0;
+    if (round) {
       const Eigen::Vector3d axis(d->geom_xmat[9 * g + 2], d->geom_xmat[9 * g + 5],
                                  d->geom_xmat[9 * g + 8]);
       const double half = m->geom_size[3 * g + 1];
