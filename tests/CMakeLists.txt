@@ -36,7 +36,7 @@ target_compile_definitions(binpick_unit_tests PRIVATE
   BINPICK_WITH_SCANCONTROL_SDK=$<BOOL:${BINPICK_WITH_SCANCONTROL_SDK}>)
 target_include_directories(binpick_unit_tests PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}
                                                       ${PROJECT_SOURCE_DIR}/control/src ${PROJECT_SOURCE_DIR}/control/cli
-                                                      ${PROJECT_SOURCE_DIR}/hw/src)
+                                                      ${PROJECT_SOURCE_DIR}/hw/src ${PROJECT_SOURCE_DIR}/perception/src)
 gtest_discover_tests(binpick_unit_tests DISCOVERY_TIMEOUT 60 PROPERTIES LABELS unit)
 
 # The GigE Vision camera against Aravis's fake camera on 127.0.0.1: one fake at a time (UDP 3956),

@@ -46,15 +46,17 @@ HeightMap MakeHeightMap(const Cloud& cloud, const hw::BoatConfig& boat, const De
     // NaN or out of range: no point that is not finite gets past them.
     const float z = R.row(2).dot(p) + t.z();
     if (!(z >= floor_z)) continue;  // the floor
-    const float fu = (R.row(0).dot(p) + t.x() - x0) * inverse_cell;
-    const float fv = (R.row(1).dot(p) + t.y() - y0) * inverse_cell;
+    const float x = R.row(0).dot(p) + t.x();
+    const float y = R.row(1).dot(p) + t.y();
+    const float fu = (x - x0) * inverse_cell;
+    const float fv = (y - y0) * inverse_cell;
     // Range-checked before the cast: a wild point must not overflow an int.
     if (!(fu >= 0.0f && fv >= 0.0f && fu < w && fv < h)) continue;  // outside the interior
     const std::size_t i = m.Index(static_cast<int>(fu), static_cast<int>(fv));
     float& cell = m.z[i];
     if (!(z <= cell)) {  // an empty cell (NaN) or a higher point
       cell = z;
-      m.xy[i] = Eigen::Vector2f(R.row(0).dot(p) + t.x(), R.row(1).dot(p) + t.y());
+      m.xy[i] = Eigen::Vector2f(x, y);
     }
   }
   // The sweep leaves a profile every v / rate along it (0.5 mm at 50 mm/s and 100 Hz): columns

@@ -11,6 +11,8 @@
 #include <binpick/hw/cell_config.hpp>
 #include <binpick/perception/detect.hpp>
 
+#include "height_map.hpp"
+
 namespace binpick::perception {
 namespace {
 
@@ -219,6 +221,47 @@ TEST(Detect, BadScansGiveNothingAndSayWhy) {
   EXPECT_LT((r_inf.detections[0].centre_Base - with_nans.detections[0].centre_Base).norm(), 2e-4);
   // Only the floor: nothing, with a reason.
   EXPECT_FALSE(Detect(ScanFromAbove({}), Boat(), kPellet).empty_reason.empty());
+}
+
+// The height map straight from a cloud: a flat patch 20 mm above the floor, and on its centre
+// cell points with a coordinate that is not finite (+inf high, as a wild return reads). None of
+// them may win a cell: the centre keeps the patch's height, and no cell holds an infinity.
+TEST(HeightMap, APointThatIsNotFiniteNeverWinsACell) {
+  const hw::BoatConfig boat = Boat();
+  const DetectOptions o;
+  Cloud cloud;
+  auto add = [&](float x, float y, float z) {  // boat frame, m
+    cloud.points_m.push_back((boat.X_BaseBoat * Eigen::Vector3d(x, y, z)).cast<float>());
+    cloud.intensity.push_back(1);
+    cloud.profile.push_back(0);
+  };
+  const float cell = static_cast<float>(o.cell_m);
+  for (int i = -6; i <= 6; ++i)
+    for (int j = -6; j <= 6; ++j)
+      add((static_cast<float>(i) + 0.5f) * cell, (static_cast<float>(j) + 0.5f) * cell, 0.020f);
+  const float inf = std::numeric_limits<float>::infinity();
+  const float nan = std::numeric_limits<float>::quiet_NaN();
+  const Eigen::Vector3f centre_Base =
+      (boat.X_BaseBoat * Eigen::Vector3d(0.5 * o.cell_m, 0.5 * o.cell_m, 0.0)).cast<float>();
+  for (const Eigen::Vector3f& wild :
+       {Eigen::Vector3f(centre_Base.x(), centre_Base.y(), inf),
+        Eigen::Vector3f(inf, centre_Base.y(), 0.2f), Eigen::Vector3f(centre_Base.x(), -inf, 0.2f),
+        Eigen::Vector3f(centre_Base.x(), centre_Base.y(), nan)}) {
+    cloud.points_m.push_back(wild);
+    cloud.intensity.push_back(1);
+    cloud.profile.push_back(0);
+  }
+  const internal::HeightMap m = internal::MakeHeightMap(cloud, boat, o);
+  const int u = static_cast<int>(std::floor((0.5 * o.cell_m - m.x0) / m.cell));
+  const int v = static_cast<int>(std::floor((0.5 * o.cell_m - m.y0) / m.cell));
+  ASSERT_TRUE(m.Inside(u, v));
+  EXPECT_NEAR(m.z[m.Index(u, v)], 0.020f, 1e-6f);
+  int filled = 0;
+  for (const float z : m.z) {
+    EXPECT_FALSE(std::isinf(z));
+    filled += std::isnan(z) ? 0 : 1;
+  }
+  EXPECT_GE(filled, 11 * 11);  // the patch (its border cells may go as outliers' neighbours)
 }
 
 }  // namespace

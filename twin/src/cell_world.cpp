@@ -74,9 +74,8 @@ void CellWorld::Impl::Sleep(Pellet& p) {
   // step, for each sleeping pellet - a seventh of a clearing's time.
   const Eigen::Vector3d force =
       -p.mass * k * Eigen::Vector3d(m->opt.gravity[0], m->opt.gravity[1], m->opt.gravity[2]);
-  Eigen::Matrix3d R_WorldBody;
-  for (int r = 0; r < 3; ++r)
-    for (int c = 0; c < 3; ++c) R_WorldBody(r, c) = data->xmat[9 * p.body + 3 * r + c];
+  const Eigen::Matrix3d R_WorldBody =
+      PoseFrom(data->xpos + 3 * p.body, data->xmat + 9 * p.body).linear();
   const Eigen::Vector3d p_BodyCom(m->body_ipos[3 * p.body], m->body_ipos[3 * p.body + 1],
                                   m->body_ipos[3 * p.body + 2]);
   const Eigen::Vector3d moment_Body = p_BodyCom.cross(R_WorldBody.transpose() * force);

@@ -113,7 +113,8 @@ const std::array<float, 65536>& NormalQuantiles() {
 // What MuJoCo's scene update reads of the world (with the camera's options: no contacts,
 // forces, sites, tendons, skins or rangefinders drawn), copied into `to`: the positions and
 // orientations the last step computed, as they are. mj_copyData copied all of mjData, its solver
-// stack of a few hundred MB included, at every grab: a twentieth of a clearing's time.
+// stack included (68 MB for 60 pellets, as SolverSizesFor sizes it), at every grab: a
+// twentieth of a clearing's time.
 void CopyForRendering(const mjModel* m, const mjData* from, mjData* to) {
   auto copy = [](const mjtNum* src, mjtNum* dst, int n) {
     if (n > 0) std::copy_n(src, n, dst);
